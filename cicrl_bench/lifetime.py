@@ -154,7 +154,6 @@ class LifetimeEnv(gym.Env):
             obs_spaces["switch"] = spaces.Discrete(2)
         self.observation_space = spaces.Dict(obs_spaces)
         self._check_action = _action_checker(domain.action_space)
-        self._no_action = no_action(domain.action_space)
         self._plan: LifetimePlan | None = None
         self._dynamics: Any = None
         self._episode = 0
@@ -187,7 +186,7 @@ class LifetimeEnv(gym.Env):
         self._prev_id: int | None = None
         domain_obs = self._start_episode()
         self._done = False
-        obs = self._observation(domain_obs, self._no_action, 0.0, 1)
+        obs = self._observation(domain_obs, no_action(self.action_space), 0.0, 1)
         info = {
             "episode_index": 0,
             "episode_step": 0,

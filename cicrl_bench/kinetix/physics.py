@@ -1,0 +1,219 @@
+"""Physics parameters of Kinetix-NS: defaults, Table 4 sampling and the C.2.1 drift.
+
+Global parameters (:class:`GlobalPhysics`) and what each one drives in pymunk:
+
+``gravity`` (m/s², magnitude; pulls towards −y)
+    ``Space.gravity = (0, -gravity)``.
+``thruster_power`` (m/s² per unit thruster ``power``)
+    A thruster of ``power`` p at action u ∈ [0, 1] pushes its body with the force
+    ``thruster_power · p · u · m_level`` along its direction, where ``m_level`` is the body's
+    mass at the density written in the level. A thruster of power 1 therefore gives its body an
+    acceleration of ``thruster_power`` as designed; a profile that makes the body denser makes
+    the same thruster weaker, as in the anchor, whose thruster forces do not follow density.
+``motor_power`` (rad/s² per unit motor ``power``)
+    A motor is a ``pymunk.SimpleMotor`` whose ``max_force`` (its torque limit) is
+    ``motor_power · p · I_axial`` with ``I_axial = 1 / (1/I_a + 1/I_b)`` (a fixed body counts
+    as infinite inertia), so a motor of power 1 can accelerate its joint by ``motor_power``.
+    At action 0 the motor is off (``max_force = 0``) and the joint turns freely.
+``motor_speed`` (rad/s per unit motor ``speed``)
+    The motor drives the relative angular velocity (b relative to a, counter-clockwise
+    positive) to ``motor_speed · s · u`` for motor speed scale s and action u ∈ [−1, 1].
+``joint_stiffness`` (in (0, 1])
+    Every joint constraint (pivots, angle limits, fixed-joint angle locks) corrects the
+    fraction ``0.25 · joint_stiffness`` of its positional error per 1/60 s step:
+    ``error_bias = (1 − 0.25 · joint_stiffness) ** 60`` (pymunk's own default is a 10 %
+    correction, i.e. stiffness 0.4). Soft joints sag and stretch under load; stiff ones do not.
+``base_friction``
+    The friction coefficient of a contact between shapes i and j is
+    ``base_friction · friction_i · friction_j`` (each pymunk shape gets
+    ``sqrt(base_friction) · friction_i``; pymunk multiplies the two). The floor and walls have
+    friction 1.
+
+Per-object parameters (one value per level body, by index): ``density`` (kg/m²) sets the
+pymunk shape density, so it moves mass and inertia; ``friction`` as above; ``restitution``
+is the pymunk ``elasticity``, which pymunk also multiplies between the two shapes.
+
+Sampling follows seed Table 4 exactly; ``U(a, b)`` is uniform and ``LogU(ln a, ln b) × c`` is
+``c · exp(U(ln a, ln b))``. Motor speed is not in Table 4: it is drawn from ``U(3, 9)`` rad/s,
+centred on the anchor's default of 6 rad/s. A sampled per-object density is a *multiplier* of
+the density written in the level (its geometric mean is 1, so designed mass ratios survive
+on average); per-object friction and restitution replace the level's values.
+
+Drift (seed C.2.1): :func:`drift_physics` interpolates the seven drifting parameters
+``p = p_min + α (p_max − p_min)`` between :data:`DRIFT_START` and :data:`DRIFT_END`, all inside
+Table 4's ranges. ``friction`` drifts the global base friction (0.1 → 1.5, as the seed says);
+``restitution`` sets the restitution of every body. Densities stay as the level writes them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "GlobalPhysics",
+    "PhysicsProfile",
+    "PhysicsSample",
+    "TABLE4",
+    "MOTOR_SPEED_RANGE",
+    "DRIFT_START",
+    "DRIFT_END",
+    "DRIFT_PARAMETERS",
+    "sample_physics",
+    "sample_profile",
+    "drift_physics",
+]
+
+
+@dataclass(frozen=True)
+class GlobalPhysics:
+    """Scene-wide physical constants (see the module docstring for units and meaning).
+
+    The defaults are the anchor engine's defaults.
+    """
+
+    gravity: float = 9.81
+    thruster_power: float = 10.0
+    motor_power: float = 900.0
+    motor_speed: float = 6.0
+    joint_stiffness: float = 0.6
+    base_friction: float = 0.4
+
+
+#: Seed Table 4 as ``name: (distribution, a, b, scale)``; ``"logu"`` draws ``scale·exp(U(ln a, ln b))``.
+TABLE4: dict[str, tuple[str, float, float, float]] = {
+    "gravity": ("u", 0.0, 20.0, 1.0),
+    "thruster_power": ("logu", 0.2, 5.0, 10.0),
+    "motor_power": ("logu", 0.2, 2.0, 900.0),
+    "joint_stiffness": ("u", 0.2, 1.0, 1.0),
+    "base_friction": ("u", 0.1, 2.0, 1.0),
+    "density": ("logu", 0.2, 5.0, 1.0),
+    "friction": ("u", 0.2, 1.5, 1.0),
+    "restitution": ("u", 0.0, 0.6, 1.0),
+}
+
+#: The range motor speed is drawn from (rad/s); the anchor's default is 6.
+MOTOR_SPEED_RANGE = (3.0, 9.0)
+
+#: The seven drifting parameters of seed C.2.1 at α = 0 and α = 1.
+DRIFT_START: dict[str, float] = {
+    "gravity": 4.0,
+    "friction": 0.1,
+    "motor_power": 200.0,
+    "restitution": 0.0,
+    "joint_stiffness": 0.2,
+    "motor_speed": 3.0,
+    "thruster_power": 2.5,
+}
+DRIFT_END: dict[str, float] = {
+    "gravity": 16.0,
+    "friction": 1.5,
+    "motor_power": 1600.0,
+    "restitution": 0.5,
+    "joint_stiffness": 1.0,
+    "motor_speed": 9.0,
+    "thruster_power": 40.0,
+}
+DRIFT_PARAMETERS = tuple(DRIFT_START)
+
+
+def _draw(rng: np.random.Generator, name: str, size=None):
+    kind, a, b, scale = TABLE4[name]
+    if kind == "u":
+        return rng.uniform(a, b, size)
+    return scale * np.exp(rng.uniform(math.log(a), math.log(b), size))
+
+
+def _sample_globals(rng: np.random.Generator) -> GlobalPhysics:
+    return GlobalPhysics(
+        gravity=float(_draw(rng, "gravity")),
+        thruster_power=float(_draw(rng, "thruster_power")),
+        motor_power=float(_draw(rng, "motor_power")),
+        motor_speed=float(rng.uniform(*MOTOR_SPEED_RANGE)),
+        joint_stiffness=float(_draw(rng, "joint_stiffness")),
+        base_friction=float(_draw(rng, "base_friction")),
+    )
+
+
+@dataclass(frozen=True)
+class PhysicsSample:
+    """Globals plus explicit per-object draws for ``n`` objects (arrays of shape ``(n,)``)."""
+
+    globals: GlobalPhysics
+    density_scale: np.ndarray
+    friction: np.ndarray
+    restitution: np.ndarray
+
+
+def sample_physics(rng: np.random.Generator, n_objects: int) -> PhysicsSample:
+    """Draw global parameters and ``n_objects`` per-object triples from Table 4."""
+    if isinstance(n_objects, bool) or not isinstance(n_objects, (int, np.integer)) or n_objects < 0:
+        raise ValueError(f"n_objects: must be an int >= 0, got {n_objects!r}")
+    g = _sample_globals(rng)
+    return PhysicsSample(
+        g,
+        np.asarray(_draw(rng, "density", n_objects), dtype=np.float64),
+        np.asarray(_draw(rng, "friction", n_objects), dtype=np.float64),
+        np.asarray(_draw(rng, "restitution", n_objects), dtype=np.float64),
+    )
+
+
+@dataclass(frozen=True)
+class PhysicsProfile:
+    """The dynamics of Kinetix-NS: one physical reality, applicable to any level.
+
+    ``object_seed`` set: body ``i`` of any level gets Table 4 per-object draws from
+    ``np.random.default_rng((object_seed, i))`` (density as a multiplier of the level's).
+    ``object_seed`` None: bodies keep the level's values, except that ``restitution``, when
+    set, replaces every body's restitution (the drift). ``alpha``/``regime`` record where a
+    drift profile came from; they do not change the physics.
+    """
+
+    globals: GlobalPhysics = GlobalPhysics()
+    object_seed: int | None = None
+    restitution: float | None = None
+    alpha: float | None = None
+    regime: int | None = None
+
+    def objects(self, densities, frictions, restitutions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Effective ``(density, friction, restitution)`` arrays for bodies with the given level values."""
+        dens = np.asarray(densities, dtype=np.float64)
+        fric = np.asarray(frictions, dtype=np.float64)
+        rest = np.asarray(restitutions, dtype=np.float64)
+        if self.object_seed is not None:
+            draws = np.empty((len(dens), 3))
+            for i in range(len(dens)):
+                r = np.random.default_rng((self.object_seed, i))
+                draws[i] = (_draw(r, "density"), _draw(r, "friction"), _draw(r, "restitution"))
+            return dens * draws[:, 0], draws[:, 1], draws[:, 2]
+        if self.restitution is not None:
+            rest = np.full_like(rest, self.restitution)
+        return dens, fric, rest
+
+
+def sample_profile(rng: np.random.Generator) -> PhysicsProfile:
+    """A new Table 4 physics profile: sampled globals and a per-object seed."""
+    g = _sample_globals(rng)
+    return PhysicsProfile(g, object_seed=int(rng.integers(0, 2**63 - 1)))
+
+
+def drift_physics(alpha: float) -> PhysicsProfile:
+    """The drift profile at ``alpha`` ∈ [0, 1]: ``p = p_min + alpha (p_max − p_min)`` for each drifting parameter."""
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float, np.floating, np.integer)):
+        raise ValueError(f"alpha: must be a number in [0, 1], got {alpha!r}")
+    alpha = float(alpha)
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha: must be in [0, 1], got {alpha!r}")
+    p = {k: DRIFT_START[k] + alpha * (DRIFT_END[k] - DRIFT_START[k]) for k in DRIFT_PARAMETERS}
+    g = GlobalPhysics(
+        gravity=p["gravity"],
+        thruster_power=p["thruster_power"],
+        motor_power=p["motor_power"],
+        motor_speed=p["motor_speed"],
+        joint_stiffness=p["joint_stiffness"],
+        base_friction=p["friction"],
+    )
+    return PhysicsProfile(g, restitution=p["restitution"], alpha=alpha)
+

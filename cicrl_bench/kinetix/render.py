@@ -1,0 +1,263 @@
+"""Observations of a :class:`~cicrl_bench.kinetix.simulator.Simulation`: pixels and symbolic features.
+
+Pixels (:class:`PixelRenderer`): the whole 5 m × 5 m world as an RGB ``uint8`` image, y up.
+Background light grey, floor dark grey. Bodies are filled with their role colour — neutral grey,
+green, blue, red — in a dark shade when fixed and a light one when they move; circles carry a
+spoke so that rotation is visible. Joints are dots at their pivot: a motor joint in its slot's
+colour (slots 0–3: yellow, magenta, cyan, orange), a free hinge white, a fixed joint black.
+A thruster is a triangle pointing where it pushes, in its slot's colour (purple, brown), brighter
+while firing. Static parts are drawn once per episode.
+
+Symbolic (:class:`SymbolicFeatures`): a float32 vector of fixed length :data:`SYMBOLIC_SIZE` made
+of row blocks, absent entities all zeros (presence flag 0). Bodies are listed in level order,
+at most 12 (the L cap) rows of :data:`BODY_FEATURES`::
+
+    present, x, y, sin θ, cos θ, vx, vy, ω, is_circle, radius, n_vertices / 8,
+    8 × (vx_i, vy_i) local vertices (zero-padded), role one-hot (neutral, green, blue, red),
+    fixed, motor slots of attached motor joints (4 flags), slots of its thrusters (2 flags)
+
+then 6 joint rows of :data:`JOINT_FEATURES`::
+
+    present, pivot x, pivot y, is_fixed, has_motor, motor slot one-hot (4),
+    motor direction (sign of speed), has_limits, sin and cos of the angle relative to the start,
+    (index of a + 1) / 12, (index of b + 1) / 12
+
+then 2 thruster rows of :data:`THRUSTER_FEATURES`::
+
+    present, x, y, sin and cos of its world direction, slot one-hot (2), (body index + 1) / 12
+
+Positions are metres, velocities m/s and rad/s. No physical parameter (gravity, powers,
+friction, density, restitution, motor speeds) appears in either observation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+from gymnasium import spaces
+from PIL import Image, ImageDraw
+
+from cicrl_bench.kinetix.level import FLOOR_TOP, MAX_VERTICES, ROLES, SIZE_CAPS, WORLD_SIZE
+from cicrl_bench.kinetix.simulator import (
+    ANGULAR_VELOCITY_BOUND,
+    POSITION_BOUNDS,
+    VELOCITY_BOUND,
+    Simulation,
+)
+
+__all__ = [
+    "PixelRenderer",
+    "SymbolicFeatures",
+    "pixel_space",
+    "symbolic_space",
+    "BODY_FEATURES",
+    "JOINT_FEATURES",
+    "THRUSTER_FEATURES",
+    "SYMBOLIC_SIZE",
+]
+
+MAX_BODIES, MAX_JOINTS, MAX_THRUSTERS = SIZE_CAPS["L"]
+BODY_FEATURES = 11 + 2 * MAX_VERTICES + 4 + 1 + 4 + 2
+JOINT_FEATURES = 15
+THRUSTER_FEATURES = 8
+SYMBOLIC_SIZE = MAX_BODIES * BODY_FEATURES + MAX_JOINTS * JOINT_FEATURES + MAX_THRUSTERS * THRUSTER_FEATURES
+
+BACKGROUND = (235, 235, 235)
+FLOOR = (70, 70, 70)
+ROLE_COLOURS = {  # (moving, fixed)
+    "neutral": ((165, 165, 165), (70, 70, 70)),
+    "green": ((60, 200, 80), (20, 100, 35)),
+    "blue": ((60, 110, 235), (25, 50, 125)),
+    "red": ((230, 60, 60), (120, 25, 25)),
+}
+MOTOR_COLOURS = ((245, 210, 0), (210, 0, 210), (0, 210, 210), (255, 130, 0))
+THRUSTER_COLOURS = ((130, 40, 230), (150, 90, 20))
+OUTLINE = (20, 20, 20)
+
+
+def pixel_space(image_size: int) -> spaces.Box:
+    """The space of pixel observations of side ``image_size``."""
+    return spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
+
+
+class PixelRenderer:
+    """Draws one simulation at ``image_size`` × ``image_size`` pixels."""
+
+    def __init__(self, sim: Simulation, image_size: int):
+        self.sim = sim
+        self.size = image_size
+        self.scale = image_size / WORLD_SIZE
+        self.mark = max(1.0, image_size / 80.0)
+        level = sim.level
+        base = Image.new("RGB", (image_size, image_size), BACKGROUND)
+        draw = ImageDraw.Draw(base)
+        draw.rectangle([0, self._py(FLOOR_TOP), image_size, image_size], fill=FLOOR)
+        self._moving = []
+        for body, spec in zip(sim.bodies, level.bodies):
+            colour = ROLE_COLOURS[spec.role][1 if spec.fixed else 0]
+            local = None if spec.shape == "circle" else np.asarray(spec.vertices, dtype=np.float64)
+            item = (body, local, spec.radius, colour)
+            if spec.fixed:
+                self._draw_body(draw, item)
+            else:
+                self._moving.append(item)
+        index = {b.id: i for i, b in enumerate(level.bodies)}
+        self._joints = []
+        for j in level.joints:
+            a = sim.bodies[index[j.a]]
+            local = a.world_to_local(j.anchor)
+            if j.type == "fixed":
+                colour = (0, 0, 0)
+            else:
+                colour = MOTOR_COLOURS[j.motor.slot] if j.motor is not None else (255, 255, 255)
+            self._joints.append((a, local, colour))
+        self._thrusters = [(sim.bodies[index[t.body]], t.position, t.angle, THRUSTER_COLOURS[t.slot])
+                           for t in level.thrusters]
+        self._base = base
+
+    def _px(self, x):
+        return x * self.scale
+
+    def _py(self, y):
+        return (WORLD_SIZE - y) * self.scale
+
+    def _draw_body(self, draw: ImageDraw.ImageDraw, item):
+        body, local, radius, colour = item
+        x, y = body.position
+        if local is None:
+            cx, cy, r = self._px(x), self._py(y), radius * self.scale
+            draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour, outline=OUTLINE)
+            c, s = math.cos(body.angle), math.sin(body.angle)
+            draw.line([cx, cy, cx + r * c, cy - r * s], fill=OUTLINE, width=max(1, int(self.mark)))
+            return
+        c, s = math.cos(body.angle), math.sin(body.angle)
+        wx = x + local[:, 0] * c - local[:, 1] * s
+        wy = y + local[:, 0] * s + local[:, 1] * c
+        pts = list(zip((wx * self.scale).tolist(), ((WORLD_SIZE - wy) * self.scale).tolist()))
+        draw.polygon(pts, fill=colour, outline=OUTLINE)
+
+    def pixels(self) -> np.ndarray:
+        """The current frame, shape ``(image_size, image_size, 3)``, dtype uint8."""
+        img = self._base.copy()
+        draw = ImageDraw.Draw(img)
+        for item in self._moving:
+            self._draw_body(draw, item)
+        m = self.mark
+        for body, local, colour in self._joints:
+            p = body.local_to_world(local)
+            cx, cy = self._px(p.x), self._py(p.y)
+            draw.ellipse([cx - m, cy - m, cx + m, cy + m], fill=colour, outline=OUTLINE)
+        for k, (body, point, angle, colour) in enumerate(self._thrusters):
+            p = body.local_to_world(point)
+            a = body.angle + angle
+            cx, cy = self._px(p.x), self._py(p.y)
+            c, s = math.cos(a), -math.sin(a)
+            L = 2.5 * m
+            tip = (cx + L * c, cy + L * s)
+            left = (cx - L * 0.6 * c - L * 0.6 * s, cy - L * 0.6 * s + L * 0.6 * c)
+            right = (cx - L * 0.6 * c + L * 0.6 * s, cy - L * 0.6 * s - L * 0.6 * c)
+            fill = colour if self.sim.thrust[k] == 0 else tuple(min(255, v + 110) for v in colour)
+            draw.polygon([tip, left, right], fill=fill, outline=OUTLINE)
+        return np.asarray(img, dtype=np.uint8)
+
+
+def _bounds() -> tuple[np.ndarray, np.ndarray]:
+    lo_pos, hi_pos = POSITION_BOUNDS
+    reach = 5.0 * math.sqrt(2.0)  # farthest a pivot or thruster can sit from its body's origin
+    body_lo = [0, lo_pos, lo_pos, -1, -1, -VELOCITY_BOUND, -VELOCITY_BOUND, -ANGULAR_VELOCITY_BOUND, 0, 0, 0]
+    body_hi = [1, hi_pos, hi_pos, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, ANGULAR_VELOCITY_BOUND, 1, WORLD_SIZE / 2, 1]
+    body_lo += [-5.0] * (2 * MAX_VERTICES) + [0] * 11
+    body_hi += [5.0] * (2 * MAX_VERTICES) + [1] * 11
+    joint_lo = [0, lo_pos - reach, lo_pos - reach, 0, 0, 0, 0, 0, 0, -1, 0, -1, -1, 0, 0]
+    joint_hi = [1, hi_pos + reach, hi_pos + reach, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    thr_lo = [0, lo_pos - reach, lo_pos - reach, -1, -1, 0, 0, 0]
+    thr_hi = [1, hi_pos + reach, hi_pos + reach, 1, 1, 1, 1, 1]
+    low = np.array(body_lo * MAX_BODIES + joint_lo * MAX_JOINTS + thr_lo * MAX_THRUSTERS, dtype=np.float32)
+    high = np.array(body_hi * MAX_BODIES + joint_hi * MAX_JOINTS + thr_hi * MAX_THRUSTERS, dtype=np.float32)
+    return low, high
+
+
+def symbolic_space() -> spaces.Box:
+    """The space of symbolic observations (bounds follow the simulator's state bounds)."""
+    low, high = _bounds()
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+class SymbolicFeatures:
+    """Builds the symbolic vector of one simulation; the constant parts are filled once."""
+
+    def __init__(self, sim: Simulation):
+        level = sim.level
+        self.sim = sim
+        index = {b.id: i for i, b in enumerate(level.bodies)}
+        self._vec = np.zeros(SYMBOLIC_SIZE, dtype=np.float64)
+        body_rows = self._vec[: MAX_BODIES * BODY_FEATURES].reshape(MAX_BODIES, BODY_FEATURES)
+        off_j = MAX_BODIES * BODY_FEATURES
+        joint_rows = self._vec[off_j: off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
+        off_t = off_j + MAX_JOINTS * JOINT_FEATURES
+        thr_rows = self._vec[off_t:].reshape(MAX_THRUSTERS, THRUSTER_FEATURES)
+        self._body_rows, self._joint_rows, self._thr_rows = body_rows, joint_rows, thr_rows
+        tail = 11 + 2 * MAX_VERTICES
+        for i, b in enumerate(level.bodies):
+            row = body_rows[i]
+            row[0] = 1.0
+            if b.shape == "circle":
+                row[8], row[9] = 1.0, b.radius
+            else:
+                row[10] = len(b.vertices) / MAX_VERTICES
+                flat = np.asarray(b.vertices, dtype=np.float64).ravel()
+                row[11: 11 + flat.size] = flat
+            row[tail + ROLES.index(b.role)] = 1.0
+            row[tail + 4] = float(b.fixed)
+        self._joint_bodies = []
+        for k, j in enumerate(level.joints):
+            row = joint_rows[k]
+            ia, ib = index[j.a], index[j.b]
+            row[0] = 1.0
+            row[3] = float(j.type == "fixed")
+            if j.motor is not None:
+                row[4] = 1.0
+                row[5 + j.motor.slot] = 1.0
+                row[9] = math.copysign(1.0, j.motor.speed)
+                for i in (ia, ib):
+                    body_rows[i][tail + 5 + j.motor.slot] = 1.0
+            row[10] = float(j.limits is not None)
+            row[13], row[14] = (ia + 1) / MAX_BODIES, (ib + 1) / MAX_BODIES
+            a, b = sim.bodies[ia], sim.bodies[ib]
+            self._joint_bodies.append((row, a, b, a.world_to_local(j.anchor), sim.rest_angles[k]))
+        self._thrusters = []
+        for k, t in enumerate(level.thrusters):
+            row = thr_rows[k]
+            i = index[t.body]
+            row[0] = 1.0
+            row[5 + t.slot] = 1.0
+            row[7] = (i + 1) / MAX_BODIES
+            body_rows[i][tail + 9 + t.slot] = 1.0
+            self._thrusters.append((row, sim.bodies[i], t.position, t.angle))
+        self._bodies = [(body_rows[i], body) for i, body in enumerate(sim.bodies)
+                        if body.body_type != pymunk.Body.STATIC]
+        for i, body in enumerate(sim.bodies):
+            if body.body_type == pymunk.Body.STATIC:
+                self._fill_body(body_rows[i], body)
+
+    @staticmethod
+    def _fill_body(row, body):
+        x, y = body.position
+        vx, vy = body.velocity
+        row[1:8] = (x, y, math.sin(body.angle), math.cos(body.angle), vx, vy, body.angular_velocity)
+
+    def features(self) -> np.ndarray:
+        """The current symbolic observation (a fresh float32 array)."""
+        for row, body in self._bodies:
+            self._fill_body(row, body)
+        for row, a, b, local, rest in self._joint_bodies:
+            p = a.local_to_world(local)
+            rel = b.angle - a.angle - rest
+            row[1], row[2], row[11], row[12] = p.x, p.y, math.sin(rel), math.cos(rel)
+        for row, body, point, angle in self._thrusters:
+            p = body.local_to_world(point)
+            a = body.angle + angle
+            row[1], row[2], row[3], row[4] = p.x, p.y, math.sin(a), math.cos(a)
+        return self._vec.astype(np.float32)

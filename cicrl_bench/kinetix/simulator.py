@@ -1,0 +1,363 @@
+"""One Kinetix-NS inner episode on pymunk: the scene, the controls and the task.
+
+Task (as the anchor's): after each agent step, if a green body touched a red one the step's
+reward is −1 and the episode ends; otherwise if a green body touched a blue one it is +1 and
+the episode ends (the first physics substep with a contact decides). After ``max_steps``
+agent steps (default 256) the episode ends with reward 0.
+
+Dense shaping (``dense_reward`` = scale s, the anchor uses 0.2 for pixel training; 0
+disables): with ``d_t`` the sum over all (green, blue) pairs of the distance between their
+centres of mass after agent step t (after the deciding substep when one ends the episode),
+step t earns ``s · (d_{t−1} − d_t)`` on top of the sparse reward, except on an episode's
+first step, which earns no shaping.
+
+Controls: an action is 6 floats, 4 motor slots in [−1, 1] then 2 thruster slots in [0, 1].
+Every motor bound to slot k and every thruster bound to slot k follows action entry k (see
+:mod:`cicrl_bench.kinetix.physics` for what speed and power mean). Each agent step runs
+``substeps`` (default 2) pymunk steps of 1/60 s with the action held.
+
+Collisions: each body's shapes carry its role as pymunk collision type and contact handlers
+flag green–blue and green–red contacts; bodies connected through joints share a non-zero
+shape-filter group, so they never collide. The solver runs 10 iterations, as the anchor's.
+
+Blow-ups: after every substep each moving body must have finite state with position in
+[−10, 15] m on both axes (10 m beyond the 5 m world on every side), each velocity component in
+[−100, 100] m/s and angular velocity in [−200, 200] rad/s. Otherwise the episode ends at once
+with reward 0 and ``{"nonfinite": True}`` in the step info; the state is then frozen and the
+last valid observation is what the agent sees.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from cicrl_bench.kinetix.level import (
+    EPISODE_STEPS,
+    FLOOR_TOP,
+    NUM_MOTOR_SLOTS,
+    NUM_THRUSTER_SLOTS,
+    ROLES,
+    WORLD_SIZE,
+    Level,
+    LevelError,
+    joint_components,
+    polygon_area,
+)
+from cicrl_bench.kinetix.physics import PhysicsProfile
+
+__all__ = [
+    "DT",
+    "POSITION_BOUNDS",
+    "VELOCITY_BOUND",
+    "ANGULAR_VELOCITY_BOUND",
+    "ACTION_LOW",
+    "ACTION_HIGH",
+    "Simulation",
+    "build_space",
+    "CONTROLLERS",
+    "register_controller",
+    "solution_policy",
+    "replay_solution",
+]
+
+DT = 1.0 / 60.0
+POSITION_BOUNDS = (-10.0, 15.0)
+VELOCITY_BOUND = 100.0
+ANGULAR_VELOCITY_BOUND = 200.0
+SOLVER_ITERATIONS = 10
+ACTION_LOW = np.array([-1.0] * NUM_MOTOR_SLOTS + [0.0] * NUM_THRUSTER_SLOTS)
+ACTION_HIGH = np.ones(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
+_GREEN, _BLUE, _RED = ROLES.index("green"), ROLES.index("blue"), ROLES.index("red")
+_WALL = 1.0  # wall and floor thickness beyond the view, metres
+
+
+@dataclass
+class _Scene:
+    """What :func:`build_space` made: the space plus per-body handles, indexed like ``level.bodies``."""
+
+    space: pymunk.Space
+    bodies: list[pymunk.Body]
+    shapes: list[pymunk.Shape]
+    motors: list[tuple[pymunk.SimpleMotor, int, float, float]]  # (motor, slot, rate scale, torque cap)
+    thrusters: list[tuple[pymunk.Body, int, float, float, float, tuple[float, float]]]
+    # (body, slot, force cap, cos, sin, local point)
+    rest_angles: list[float]  # b.angle − a.angle at the start, per joint
+
+
+def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
+    """The pymunk scene of ``level`` under ``profile``, with motors and thrusters wired but idle."""
+    g = profile.globals
+    space = pymunk.Space()
+    space.gravity = (0.0, -g.gravity)
+    space.iterations = SOLVER_ITERATIONS
+    sqrt_base = math.sqrt(g.base_friction)
+    error_bias = (1.0 - 0.25 * g.joint_stiffness) ** 60
+
+    boxes = [(-_WALL, -_WALL, WORLD_SIZE + _WALL, FLOOR_TOP)]
+    if "left" in level.walls:
+        boxes.append((-_WALL, -_WALL, 0.0, WORLD_SIZE + _WALL))
+    if "right" in level.walls:
+        boxes.append((WORLD_SIZE, -_WALL, WORLD_SIZE + _WALL, WORLD_SIZE + _WALL))
+    if "ceiling" in level.walls:
+        boxes.append((-_WALL, WORLD_SIZE, WORLD_SIZE + _WALL, WORLD_SIZE + _WALL))
+    for x0, y0, x1, y1 in boxes:
+        s = pymunk.Poly(space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+        s.friction = sqrt_base
+        s.elasticity = 0.0
+        space.add(s)
+
+    index = {b.id: i for i, b in enumerate(level.bodies)}
+    pairs = [(index[j.a], index[j.b]) for j in level.joints]
+    comp = joint_components(len(level.bodies), pairs)
+    jointed = {c for c in comp if sum(1 for x in comp if x == c) > 1}
+    groups = {c: k + 1 for k, c in enumerate(sorted(jointed))}
+    density, friction, restitution = profile.objects(
+        [b.density for b in level.bodies], [b.friction for b in level.bodies], [b.restitution for b in level.bodies]
+    )
+
+    bodies, shapes = [], []
+    for i, b in enumerate(level.bodies):
+        body = pymunk.Body(body_type=pymunk.Body.STATIC) if b.fixed else pymunk.Body()
+        body.position = b.position
+        body.angle = b.angle
+        shape = pymunk.Circle(body, b.radius) if b.shape == "circle" else pymunk.Poly(body, b.vertices)
+        shape.density = float(density[i])
+        shape.friction = sqrt_base * float(friction[i])
+        shape.elasticity = float(restitution[i])
+        shape.collision_type = ROLES.index(b.role)
+        shape.filter = pymunk.ShapeFilter(group=groups.get(comp[i], 0))
+        space.add(body, shape)
+        bodies.append(body)
+        shapes.append(shape)
+
+    def inv_inertia(body):
+        return 0.0 if body.body_type == pymunk.Body.STATIC else 1.0 / body.moment
+
+    motors, rest_angles = [], []
+    for j, (ia, ib) in zip(level.joints, pairs):
+        a, b = bodies[ia], bodies[ib]
+        rest = b.angle - a.angle
+        rest_angles.append(rest)
+        cons = [pymunk.PivotJoint(a, b, j.anchor)]
+        if j.type == "fixed":
+            cons.append(pymunk.RotaryLimitJoint(a, b, rest, rest))
+        else:
+            if j.limits is not None:
+                cons.append(pymunk.RotaryLimitJoint(a, b, rest + j.limits[0], rest + j.limits[1]))
+            if j.motor is not None:
+                motor = pymunk.SimpleMotor(a, b, 0.0)
+                motor.max_force = 0.0
+                axial = 1.0 / (inv_inertia(a) + inv_inertia(b))
+                motors.append((motor, j.motor.slot, -j.motor.speed * g.motor_speed,
+                               g.motor_power * j.motor.power * axial))
+                cons.append(motor)
+        for con in cons:
+            con.error_bias = error_bias
+        space.add(*cons)
+
+    thrusters = []
+    for t in level.thrusters:
+        i = index[t.body]
+        b = level.bodies[i]
+        area = math.pi * b.radius**2 if b.shape == "circle" else abs(polygon_area(b.vertices))
+        cap = g.thruster_power * t.power * b.density * area
+        thrusters.append((bodies[i], t.slot, cap, math.cos(t.angle), math.sin(t.angle), t.position))
+    return _Scene(space, bodies, shapes, motors, thrusters, rest_angles)
+
+
+class Simulation:
+    """One inner episode of ``level`` under ``profile``; :meth:`step` advances one agent step.
+
+    ``bodies`` (pymunk bodies in level order) are exposed for analysis and tests.
+    """
+
+    def __init__(
+        self,
+        level: Level,
+        profile: PhysicsProfile,
+        *,
+        substeps: int = 2,
+        dense_reward: float = 0.0,
+        max_steps: int = EPISODE_STEPS,
+    ):
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps: must be an int >= 1, got {substeps!r}")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise ValueError(f"max_steps: must be an int >= 1, got {max_steps!r}")
+        if isinstance(dense_reward, bool) or not isinstance(dense_reward, (int, float)) \
+                or not math.isfinite(dense_reward) or dense_reward < 0:
+            raise ValueError(f"dense_reward: must be a finite number >= 0, got {dense_reward!r}")
+        self.level = level
+        self.profile = profile
+        self.substeps = substeps
+        self.dense_reward = float(dense_reward)
+        self.max_steps = max_steps
+        scene = build_space(level, profile)
+        self.space = scene.space
+        self.bodies = scene.bodies
+        self.shapes = scene.shapes
+        self.rest_angles = scene.rest_angles
+        self._motors = scene.motors
+        self._thrusters = scene.thrusters
+        self._moving = [b for b in self.bodies if b.body_type != pymunk.Body.STATIC]
+        roles = [b.role for b in level.bodies]
+        self._pairs = [(self.bodies[g], self.bodies[k]) for g, rg in enumerate(roles) if rg == "green"
+                       for k, rk in enumerate(roles) if rk == "blue"]
+        self._contact = 0  # 1: green touched blue, 2: green touched red, in the current substep
+        self.space.on_collision(_GREEN, _BLUE, begin=self._on_goal)
+        self.space.on_collision(_GREEN, _RED, begin=self._on_hazard)
+        self.steps = 0
+        self.done = False
+        self._last_distance: float | None = None
+        self.thrust = np.zeros(len(self._thrusters))  # current thrust level per thruster, for drawing
+
+    def _on_goal(self, arbiter, space, data):
+        self._contact |= 1
+
+    def _on_hazard(self, arbiter, space, data):
+        self._contact |= 2
+
+    def distance(self) -> float:
+        """Sum over (green, blue) pairs of the distance between their centres of mass."""
+        total = 0.0
+        for g, b in self._pairs:
+            p = g.local_to_world(g.center_of_gravity) - b.local_to_world(b.center_of_gravity)
+            total += math.hypot(p.x, p.y)
+        return total
+
+    def _in_bounds(self) -> bool:
+        lo, hi = POSITION_BOUNDS
+        for b in self._moving:
+            x, y = b.position
+            vx, vy = b.velocity
+            w = b.angular_velocity
+            # written so that NaN fails every comparison
+            if not (lo <= x <= hi and lo <= y <= hi and -VELOCITY_BOUND <= vx <= VELOCITY_BOUND
+                    and -VELOCITY_BOUND <= vy <= VELOCITY_BOUND
+                    and -ANGULAR_VELOCITY_BOUND <= w <= ANGULAR_VELOCITY_BOUND and math.isfinite(b.angle)):
+                return False
+        return True
+
+    def step(self, action) -> tuple[float, bool, bool, dict]:
+        """Advance one agent step; return ``(reward, done, success, extra_info)``."""
+        if self.done:
+            raise RuntimeError("step() called after the episode ended; build a new Simulation")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != ACTION_LOW.shape:
+            raise ValueError(f"action: must have shape {ACTION_LOW.shape}, got {a.shape}")
+        if not (np.all(a >= ACTION_LOW) and np.all(a <= ACTION_HIGH)):
+            raise ValueError(f"action: must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {a.tolist()}")
+        for motor, slot, rate, torque in self._motors:
+            u = a[slot]
+            motor.max_force = torque if u != 0.0 else 0.0
+            motor.rate = rate * u
+        pushes = []
+        for k, (body, slot, cap, c, s, point) in enumerate(self._thrusters):
+            f = cap * a[NUM_MOTOR_SLOTS + slot]
+            self.thrust[k] = a[NUM_MOTOR_SLOTS + slot]
+            if f != 0.0:
+                pushes.append((body, (f * c, f * s), point))
+
+        self.steps += 1
+        reward, success, extra = 0.0, False, {}
+        done = False
+        for _ in range(self.substeps):
+            for body, force, point in pushes:
+                body.apply_force_at_local_point(force, point)
+            self._contact = 0
+            self.space.step(DT)
+            if not self._in_bounds():
+                self.done = True
+                self._last_distance = None
+                return 0.0, True, False, {"nonfinite": True}
+            if self._contact & 2:
+                reward, done = -1.0, True
+                break
+            if self._contact & 1:
+                reward, done, success = 1.0, True, True
+                break
+        if self.dense_reward > 0.0 and self._pairs:
+            d = self.distance()
+            if self._last_distance is not None:
+                reward += self.dense_reward * (self._last_distance - d)
+            self._last_distance = d
+        if self.steps >= self.max_steps:
+            done = True
+        self.done = done
+        return reward, done, success, extra
+
+
+# ----------------------------------------------------------------------------- stored solutions
+
+#: Scripted controllers by name: ``factory(params) -> policy``, ``policy(sim) -> action``.
+CONTROLLERS: dict[str, Callable[[Mapping], Callable[[Simulation], np.ndarray]]] = {}
+
+
+def register_controller(name: str, factory: Callable[[Mapping], Callable[[Simulation], np.ndarray]]) -> None:
+    """Make ``{"controller": name, "params": {...}}`` solutions resolve to ``factory(params)``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: must be a non-empty string, got {name!r}")
+    CONTROLLERS[name] = factory
+
+
+def _action_param(params: Mapping, key: str) -> np.ndarray:
+    a = np.asarray(params.get(key), dtype=np.float64) if key in params else None
+    if a is None or a.shape != ACTION_LOW.shape or not np.all((a >= ACTION_LOW) & (a <= ACTION_HIGH)):
+        raise ValueError(f"solution.params.{key}: must be 6 numbers, motors in [-1, 1], thrusters in [0, 1]")
+    return a
+
+
+def _constant(params: Mapping):
+    """``{"action": [6 numbers]}``: the same action at every step."""
+    action = _action_param(params, "action")
+    return lambda sim: action
+
+
+def _cycle(params: Mapping):
+    """``{"actions": [[6 numbers], ...], "hold": k}``: loop through the actions, each held k steps."""
+    seq = params.get("actions")
+    hold = params.get("hold", 1)
+    if not isinstance(seq, list) or not seq:
+        raise ValueError("solution.params.actions: must be a non-empty list of actions")
+    if isinstance(hold, bool) or not isinstance(hold, int) or hold < 1:
+        raise ValueError(f"solution.params.hold: must be an int >= 1, got {hold!r}")
+    actions = [_action_param({"a": a}, "a") for a in seq]
+    return lambda sim: actions[((sim.steps) // hold) % len(actions)]
+
+
+register_controller("constant", _constant)
+register_controller("cycle", _cycle)
+
+
+def solution_policy(level: Level) -> Callable[[Simulation], np.ndarray]:
+    """The stored solution of ``level`` as a policy ``sim -> action``."""
+    sol = level.solution
+    if sol is None:
+        raise LevelError(f"{level.name}: solution: the level has no stored solution")
+    if sol.actions is not None:
+        table = np.asarray(sol.actions, dtype=np.float64)
+        zero = np.zeros(ACTION_LOW.shape)
+        return lambda sim: table[sim.steps // sol.repeat] if sim.steps // sol.repeat < len(table) else zero
+    if sol.controller not in CONTROLLERS:
+        known = ", ".join(sorted(CONTROLLERS))
+        raise LevelError(f"{level.name}: solution.controller: unknown controller {sol.controller!r} (known: {known})")
+    return CONTROLLERS[sol.controller](sol.params)
+
+
+def replay_solution(level: Level, profile: PhysicsProfile | None = None, *, substeps: int = 2) -> tuple[float, bool, int]:
+    """Play the stored solution once; return ``(return, success, steps)``.
+
+    Without ``profile`` the level's own physics block applies.
+    """
+    sim = Simulation(level, profile or PhysicsProfile(level.physics), substeps=substeps)
+    policy = solution_policy(level)
+    total, done, success = 0.0, False, False
+    while not done:
+        reward, done, success, _ = sim.step(policy(sim))
+        total += reward
+    return total, success, sim.steps

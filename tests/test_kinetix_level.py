@@ -1,0 +1,162 @@
+"""The Kinetix-NS level format: shipped levels, error messages, round trips, schema agreement."""
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cicrl_bench.kinetix import level as lv
+from cicrl_bench.kinetix.generator import generate_level
+from cicrl_bench.resources import levels_dir
+
+LEVELS = sorted((levels_dir() / "kinetix").glob("*.json"))
+EXAMPLE = levels_dir() / "kinetix" / "example_car.json"
+SCHEMA = Path(lv.__file__).with_name("level.schema.json")
+
+
+def example_dict():
+    return json.loads(EXAMPLE.read_text())
+
+
+@pytest.mark.parametrize("path", LEVELS, ids=[p.stem for p in LEVELS])
+def test_shipped_level_loads_and_round_trips(path, tmp_path):
+    level = lv.load(path)
+    assert level.name == path.stem
+    out = tmp_path / path.name
+    lv.save(level, out)
+    assert lv.load(out) == level
+    assert lv.validate(level) == level
+
+
+def _set(d, path, value):
+    *head, last = path
+    for k in head:
+        d = d[k]
+    if value is _DELETE:
+        del d[last]
+    else:
+        d[last] = copy.deepcopy(value)
+
+
+_DELETE = object()
+ARROW = [[-0.5, -0.3], [0.5, -0.3], [0.0, 0.0], [0.5, 0.3], [-0.5, 0.3]]
+PENTAGRAM = [[0.0, 0.5], [0.29, -0.4], [-0.48, 0.15], [0.48, 0.15], [-0.29, -0.4]]
+
+BROKEN = [
+    (("bodies", 0, "position"), _DELETE, "bodies[0].position: missing required field"),
+    (("name",), _DELETE, "name: missing required field"),
+    (("bodies", 1, "radius"), "big", "bodies[1].radius: must be a number, got string 'big'"),
+    (("bodies", 0, "fixed"), 1, "bodies[0].fixed: must be true or false"),
+    (("bodies", 3, "friction"), -1, "bodies[3].friction: must be >= 0, got -1"),
+    (("bodies", 0, "density"), -2.0, "bodies[0].density: must be > 0, got -2.0"),
+    (("bodies", 2, "density"), 0, "bodies[2].density: must be > 0, got 0"),
+    (("bodies", 1, "radius"), 0.0, "bodies[1].radius: must be > 0"),
+    (("bodies", 0, "vertices"), ARROW, "bodies[0].vertices: polygon is not convex"),
+    (("bodies", 0, "vertices"), PENTAGRAM, "bodies[0].vertices: polygon is self-intersecting"),
+    (("bodies", 0, "vertices"), [[0, 0], [1, 0], [2, 0]], "bodies[0].vertices: degenerate polygon"),
+    (("bodies", 0, "vertices"), [[0, 0], [1, 0]], "bodies[0].vertices: must have at least 3 entries"),
+    (("joints", 0, "b"), "nope", "joints[0].b: no body with id 'nope'"),
+    (("thrusters",), [{"body": "ghost", "position": [0, 0], "slot": 0}], "thrusters[0].body: no body with id 'ghost'"),
+    (("thrusters",), [{"body": "goal", "position": [0, 0], "slot": 0}], "thrusters[0].body: body 'goal' is fixed"),
+    (("bodies", 2, "colour"), "red", "bodies[2].colour: unknown key"),
+    (("physics", "gravity"), -1.0, "physics.gravity: must be >= 0"),
+    (("joints", 0, "motor", "slot"), 4, "joints[0].motor.slot: must be in 0..3, got 4"),
+    (("joints", 0, "motor", "speed"), 0, "joints[0].motor.speed: must be non-zero"),
+    (("joints", 1, "limits"), [0.5, 1.0], "joints[1].limits: must satisfy lo <= 0 <= hi"),
+    (("bodies", 0, "role"), "purple", "bodies[0].role: must be one of"),
+    (("bodies", 3, "role"), "red", "bodies: needs at least one blue body"),
+    (("bodies", 1, "id"), "chassis", "bodies[1].id: duplicate id 'chassis'"),
+    (("size",), "S", "bodies: must have at most 3 entries, got 4"),
+    (("version",), 2, "version: unsupported version 2"),
+    (("format",), "other", "format: must be 'cicrl-kinetix-level'"),
+    (("description",), "two\nlines", "description: must be one non-empty line"),
+    (("solution",), {"actions": [[1, 0, 0, 0, 0, 0]], "controller": "x"}, "solution: must have exactly one of"),
+    (("solution", "actions"), [[2, 0, 0, 0, 0, 0]], "solution.actions[0][0]: must be <= 1"),
+    (("solution", "actions"), [[0, 0, 0, 0, -0.5, 0]], "solution.actions[0][4]: must be >= 0"),
+]
+
+
+@pytest.mark.parametrize("where, value, message", BROKEN, ids=[m.split(":")[0] for _, _, m in BROKEN])
+def test_broken_file_names_file_and_field(tmp_path, where, value, message):
+    data = example_dict()
+    _set(data, where, value)
+    path = tmp_path / "broken.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(lv.LevelError) as err:
+        lv.load(path)
+    assert str(err.value).startswith(f"{path}: ")
+    assert message in str(err.value)
+
+
+def test_nan_and_infinity_are_rejected(tmp_path):
+    text = EXAMPLE.read_text().replace('"position": [1.2, 0.95]', '"position": [NaN, 0.95]')
+    with pytest.raises(ValueError, match=r"x\.json: bodies\[0\]\.position\[0\]: must be finite, got nan"):
+        lv.loads(text, source="x.json")
+    data = example_dict()
+    data["bodies"][0]["angle"] = float("inf")
+    with pytest.raises(ValueError, match=r"bodies\[0\]\.angle: must be finite"):
+        lv.loads(json.dumps(data), source="y.json")
+
+
+def test_green_and_blue_may_not_be_joined():
+    data = example_dict()
+    data["joints"][0]["b"] = "goal"
+    with pytest.raises(lv.LevelError, match="green body 'chassis' and blue body 'goal' are joined"):
+        lv.loads(json.dumps(data), source="j.json")
+
+
+def test_invalid_json_and_missing_file(tmp_path):
+    with pytest.raises(lv.LevelError, match=r"bad\.json: invalid JSON at line 1"):
+        lv.loads("{oops", source="bad.json")
+    with pytest.raises(lv.LevelError, match="cannot read level file"):
+        lv.load(tmp_path / "missing.json")
+
+
+def test_defaults_are_filled_and_written_out():
+    data = example_dict()
+    for key in ("walls", "physics", "thrusters", "solution"):
+        data.pop(key)
+    level = lv.loads(json.dumps(data))
+    assert level.walls == lv.WALLS and level.physics == lv.GlobalPhysics() and level.solution is None
+    written = json.loads(lv.dumps(level))
+    assert written["physics"]["gravity"] == 9.81 and written["bodies"][0]["restitution"] == 0.0
+    assert lv.loads(lv.dumps(level)) == level
+
+
+def test_validate_rejects_a_bad_level_built_in_code():
+    level = lv.load(EXAMPLE)
+    bad = lv.Level(**{**level.__dict__, "thrusters": (lv.Thruster(body="chassis", position=(0, 0), slot=2),)})
+    with pytest.raises(lv.LevelError, match=r"code: thrusters\[0\]\.slot: must be in 0\.\.1, got 2"):
+        lv.validate(bad, "code")
+
+
+@pytest.mark.parametrize("size", ["S", "M", "L"])
+def test_generated_levels_validate_and_round_trip(size, tmp_path):
+    rng = np.random.default_rng(3)
+    for k in range(3):
+        level = generate_level(rng, size)
+        caps = lv.SIZE_CAPS[size]
+        assert len(level.bodies) <= caps[0] and len(level.joints) <= caps[1] and len(level.thrusters) <= caps[2]
+        assert {"green", "blue"} <= {b.role for b in level.bodies}
+        assert level.joints or level.thrusters  # always something to control
+        lv.save(level, tmp_path / f"{size}{k}.json")
+        assert lv.load(tmp_path / f"{size}{k}.json") == level
+
+
+def test_schema_agrees_with_the_loader():
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads(SCHEMA.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    for path in LEVELS:
+        assert not list(validator.iter_errors(json.loads(path.read_text()))), path
+        assert not list(validator.iter_errors(lv.to_dict(lv.load(path))))
+    structural = [b for b in BROKEN if not any(w in b[2] for w in ("convex", "self-inter", "degenerate",
+                                                                   "no body", "is fixed", "needs at least one",
+                                                                   "duplicate", "at most 3", "lo <= 0"))]
+    for where, value, message in structural:
+        data = example_dict()
+        _set(data, where, value)
+        assert list(validator.iter_errors(data)), message

@@ -1,0 +1,199 @@
+"""The Kinetix-NS simulator and physics parameters: task rewards, controls, blow-ups, sampling, drift."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cicrl_bench.kinetix import level as lv
+from cicrl_bench.kinetix import physics as ph
+from cicrl_bench.kinetix.generator import interpenetrating_pairs
+from cicrl_bench.kinetix.simulator import Simulation, replay_solution
+from cicrl_bench.resources import levels_dir
+
+ZERO = np.zeros(6)
+BOX = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]]
+
+
+def make_level(bodies, joints=(), thrusters=(), size="L"):
+    data = {"format": lv.FORMAT, "version": 1, "name": "t", "description": "test", "size": size,
+            "bodies": list(bodies), "joints": list(joints), "thrusters": list(thrusters)}
+    return lv.loads(json.dumps(data), source="test")
+
+
+def sim_of(level, **kw):
+    return Simulation(level, ph.PhysicsProfile(level.physics), **kw)
+
+
+def run(sim, action=ZERO):
+    while True:
+        reward, done, success, extra = sim.step(action)
+        if done:
+            return reward, success, extra
+
+
+def drop_onto(role):
+    """A green ball above a fixed block of ``role``, plus a blue body far away."""
+    bodies = [
+        {"id": "ball", "shape": "circle", "radius": 0.2, "position": [2.5, 2.0], "role": "green"},
+        {"id": "block", "shape": "polygon", "vertices": BOX, "position": [2.5, 0.7], "fixed": True, "role": role},
+    ]
+    if role != "blue":
+        bodies.append({"id": "far", "shape": "circle", "radius": 0.2, "position": [4.5, 4.5], "fixed": True,
+                       "role": "blue"})
+    return make_level(bodies)
+
+
+def test_green_touching_blue_gives_plus_one_and_ends():
+    sim = sim_of(drop_onto("blue"))
+    reward, success, extra = run(sim)
+    assert (reward, success, extra) == (1.0, True, {})
+    assert sim.steps < 60 and sim.done
+    with pytest.raises(RuntimeError):
+        sim.step(ZERO)
+
+
+def test_green_touching_red_gives_minus_one_and_ends():
+    sim = sim_of(drop_onto("red"))
+    assert run(sim) == (-1.0, False, {})
+    assert sim.steps < 60
+
+
+def test_step_limit_ends_with_zero_reward():
+    sim = sim_of(drop_onto("neutral"), max_steps=30)
+    assert run(sim) == (0.0, False, {})
+    assert sim.steps == 30
+
+
+def test_dense_reward_is_scaled_distance_decrease():
+    sim = sim_of(drop_onto("blue"), dense_reward=0.2)
+    d0 = sim.distance()
+    first = sim.step(ZERO)[0]
+    assert first == 0.0  # no shaping on an episode's first step
+    d1 = sim.distance()
+    second = sim.step(ZERO)[0]
+    assert second == pytest.approx(0.2 * (d1 - sim.distance()))
+    assert d1 < d0 and second > 0
+
+
+def test_blow_up_ends_with_flag_and_zero_reward():
+    for bad in ((1e6, 0.0), (float("nan"), 0.0)):
+        sim = sim_of(drop_onto("blue"), dense_reward=0.2)
+        sim.step(ZERO)
+        sim.bodies[0].velocity = bad
+        assert sim.step(ZERO) == (0.0, True, False, {"nonfinite": True})
+
+
+def test_actions_are_validated():
+    sim = sim_of(drop_onto("blue"))
+    for bad in (np.zeros(5), [2, 0, 0, 0, 0, 0], [0, 0, 0, 0, -0.1, 0], [np.nan] * 6):
+        with pytest.raises(ValueError, match="action"):
+            sim.step(bad)
+
+
+def test_motors_drive_the_car_and_the_stored_solution_works():
+    level = lv.load(levels_dir() / "kinetix" / "example_car.json")
+    forward, backward = sim_of(level), sim_of(level)
+    for _ in range(30):
+        forward.step([1, 0, 0, 0, 0, 0])
+        backward.step([-1, 0, 0, 0, 0, 0])
+    assert forward.bodies[0].position.x > 1.6 and backward.bodies[0].position.x < 0.9
+    assert replay_solution(level)[:2] == (1.0, True)
+
+
+@pytest.mark.parametrize("path", sorted((levels_dir() / "kinetix").glob("*.json")), ids=lambda p: p.stem)
+def test_shipped_solutions_solve_their_levels(path):
+    level = lv.load(path)
+    if level.solution is None:
+        pytest.skip("no stored solution")
+    total, success, _ = replay_solution(level)
+    assert success and total == 1.0
+
+
+def test_thruster_lifts_its_body_and_scales_with_power():
+    def rise(power):
+        level = make_level(
+            [{"id": "rocket", "shape": "polygon", "vertices": BOX, "position": [2.5, 1.0], "role": "green"},
+             {"id": "goal", "shape": "circle", "radius": 0.2, "position": [0.5, 4.5], "fixed": True, "role": "blue"}],
+            thrusters=[{"body": "rocket", "position": [0, 0], "angle": math.pi / 2, "slot": 1, "power": power}])
+        sim = sim_of(level)
+        for _ in range(20):
+            sim.step([0, 0, 0, 0, 0, 1])
+        return sim.bodies[0].position.y - 1.0
+    assert rise(2.0) > 0.3 > rise(0.5)
+
+
+def test_jointed_bodies_do_not_collide():
+    overlapping = [
+        {"id": "a", "shape": "polygon", "vertices": BOX, "position": [2.0, 2.0], "role": "green"},
+        {"id": "b", "shape": "polygon", "vertices": BOX, "position": [2.3, 2.0]},
+        {"id": "c", "shape": "circle", "radius": 0.3, "position": [2.6, 2.0]},
+        {"id": "goal", "shape": "circle", "radius": 0.2, "position": [4.5, 4.5], "fixed": True, "role": "blue"},
+    ]
+    free = sim_of(make_level(overlapping))
+    assert interpenetrating_pairs(free) == [(0, 1), (1, 2)]
+    joints = [{"type": "revolute", "a": "a", "b": "b", "anchor": [2.15, 2.0]},
+              {"type": "fixed", "a": "b", "b": "c", "anchor": [2.45, 2.0]}]
+    jointed = sim_of(make_level(overlapping, joints))
+    assert interpenetrating_pairs(jointed) == []  # a and c are joined through b: no pair collides
+    for _ in range(10):
+        jointed.step(ZERO)
+    a, c = jointed.bodies[0].position, jointed.bodies[2].position
+    assert abs((c - a).length - 0.6) < 0.05  # no contact pushed them apart
+
+
+def test_sampled_parameters_stay_inside_table4():
+    rng = np.random.default_rng(0)
+    draws = [ph.sample_physics(rng, 7) for _ in range(3000)]
+    g = {k: np.array([getattr(d.globals, k) for d in draws]) for k in
+         ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")}
+    ranges = {k: (a * s, b * s) for k, (_, a, b, s) in ph.TABLE4.items()}
+    for name in ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction"):
+        lo, hi = ranges[name]
+        assert lo <= g[name].min() and g[name].max() <= hi
+        assert g[name].max() - g[name].min() > 0.9 * (hi - lo)  # the whole range is used
+    assert ph.MOTOR_SPEED_RANGE[0] <= g["motor_speed"].min() and g["motor_speed"].max() <= ph.MOTOR_SPEED_RANGE[1]
+    # log-uniform: the median is the geometric mean of the range
+    assert np.median(g["thruster_power"]) == pytest.approx(10 * math.sqrt(0.2 * 5.0), rel=0.1)
+    for name, attr in (("density", "density_scale"), ("friction", "friction"), ("restitution", "restitution")):
+        v = np.concatenate([getattr(d, attr) for d in draws])
+        assert v.shape == (3000 * 7,)
+        assert ranges[name][0] <= v.min() and v.max() <= ranges[name][1]
+    with pytest.raises(ValueError, match="n_objects"):
+        ph.sample_physics(rng, -1)
+
+
+def test_profile_objects_depend_only_on_seed_and_index():
+    profile = ph.sample_profile(np.random.default_rng(1))
+    d5, f5, r5 = profile.objects([1.0] * 5, [1.0] * 5, [0.0] * 5)
+    d3, f3, r3 = profile.objects([2.0] * 3, [0.5] * 3, [0.3] * 3)
+    assert np.array_equal(f5[:3], f3) and np.array_equal(r5[:3], r3) and np.allclose(2 * d5[:3], d3)
+    assert len(set(f5.tolist())) == 5
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.25, 0.5, 1.0])
+def test_drift_is_linear_between_start_and_end(alpha):
+    p = ph.drift_physics(alpha)
+    g = p.globals
+    got = {"gravity": g.gravity, "friction": g.base_friction, "motor_power": g.motor_power,
+           "restitution": p.restitution, "joint_stiffness": g.joint_stiffness, "motor_speed": g.motor_speed,
+           "thruster_power": g.thruster_power}
+    assert set(got) == set(ph.DRIFT_PARAMETERS)
+    for k, v in got.items():
+        assert v == pytest.approx(ph.DRIFT_START[k] + alpha * (ph.DRIFT_END[k] - ph.DRIFT_START[k]))
+    assert ph.DRIFT_START["friction"] == 0.1 and ph.DRIFT_END["friction"] == 1.5
+    _, fr, rest = p.objects([1.0], [0.7], [0.9])
+    assert fr[0] == 0.7 and rest[0] == p.restitution
+    with pytest.raises(ValueError, match="alpha"):
+        ph.drift_physics(1.5)
+
+
+def test_physics_changes_the_motion():
+    level = drop_onto("neutral")
+    low = Simulation(level, ph.PhysicsProfile(ph.GlobalPhysics(gravity=2.0)))
+    high = Simulation(level, ph.PhysicsProfile(ph.GlobalPhysics(gravity=18.0)))
+    for _ in range(10):
+        low.step(ZERO)
+        high.step(ZERO)
+    assert high.bodies[0].position.y < low.bodies[0].position.y - 0.2
