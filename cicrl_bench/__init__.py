@@ -6,10 +6,11 @@ Importing the package registers its gymnasium IDs (``CICRL/XLand-NS-v0``, ``CICR
 
 from __future__ import annotations
 
-from .registration import ENV_IDS, register_envs
-
 __version__ = "0.1.0"
+
+from .evaluation import EvaluationResult, RandomAgent, evaluate  # noqa: E402
+from .registration import ENV_IDS, register_envs  # noqa: E402
 
 register_envs()
 
-__all__ = ["ENV_IDS", "__version__", "register_envs"]
+__all__ = ["ENV_IDS", "EvaluationResult", "RandomAgent", "__version__", "evaluate", "register_envs"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 XLAND_ENTRY = "cicrl_bench.xland.env:XLandEnv"
+XLAND_VECTOR_ENTRY = "cicrl_bench.xland.vector:XLandVectorEnv"
 KINETIX_ENTRY = "cicrl_bench.kinetix.env:KinetixEnv"
 
 #: env ID -> (entry point, default kwargs). Keyword arguments given to ``make`` override these.
@@ -29,4 +30,5 @@ def register_envs() -> None:
     """Register every ID once (importing :mod:`cicrl_bench` does this)."""
     for env_id, (entry_point, kwargs) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, kwargs=dict(kwargs), disable_env_checker=False)
+            vector_entry = XLAND_VECTOR_ENTRY if entry_point == XLAND_ENTRY else None
+            gym.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry, kwargs=dict(kwargs))

@@ -1,0 +1,304 @@
+"""Continual in-context RL metrics over a return matrix ``R[D, E]`` and a dynamics matrix ``M[D, E]``.
+
+Row ``i`` is one lifetime, column ``j`` one inner episode of it; ``R[i, j]`` is that episode's
+return and ``M[i, j]`` the integer id of the dynamics in force (the ``dynamics_id`` info of the
+lifetime envs). The definitions follow section 4.3 of the CICRL paper:
+
+* **first encounters** ``S``: the coordinates where a lifetime meets a dynamic for the first time
+  *in that lifetime*. A dynamic that recurs within a lifetime (the AB loop) has exactly one first
+  encounter there, its earliest episode; the same dynamic met in another lifetime is a first
+  encounter again, since that lifetime's context has never seen it.
+* ``R_ZS(k)``: the mean of ``R`` over the first encounters of dynamic ``k``, across lifetimes.
+* **ZS-Return** (``zs_return``): by default (``zs="first_encounter"``) the paper's formula, the mean
+  of ``R`` over ``S``. The paper's prose calls it a macro-average over dynamics; ``zs="macro"``
+  gives that instead: the mean over dynamics ``k`` of ``R_ZS(k)``. The two agree when every dynamic
+  has the same number of first encounters.
+* **Seq-Return** (``seq_return``): the mean of all of ``R``.
+* **Δ_In-Context** (``delta_in_context``): the mean over all ``(i, j)`` of ``R[i, j] − R_ZS(M[i, j])``.
+* **Δ_Switch** (``delta_switch``): the same difference averaged over the switch coordinates ``S'``:
+  ``j > 0`` with ``M[i, j] ≠ M[i, j−1]``. Episode 0 is never a switch. A switch into a dynamic not
+  yet met in that lifetime is also a first encounter and counts in ``S'``, as the formula says.
+* **Δ_Adapt** (``delta_adapt``): the difference averaged over the non-switch coordinates ``A``:
+  ``j > 0`` with ``M[i, j] = M[i, j−1]`` (second and later episodes of a phase). Episode 0 opens the
+  lifetime's first phase, so it is in neither ``S'`` nor ``A``.
+
+Two consequences of these definitions. Δ_In-Context equals ``Seq − ZS`` (the form appendix C
+writes) only when each dynamic's share of all episodes equals its share of first encounters; the
+formula above is what is computed. And the first switch into a dynamic that occurs in no other
+lifetime is its own zero-shot baseline, so when every phase of every lifetime draws fresh dynamics
+(procedural rulesets) Δ_Switch is 0 by construction: it is informative when dynamics recur, within
+a lifetime (the AB loop) or across lifetimes (a fixed test set).
+
+``delta_switch`` is NaN when no lifetime ever switches (a static schedule) and ``delta_adapt`` is
+NaN when every episode after the first is a switch (domain randomisation): the sets are empty and
+the means are undefined. Everything else is always finite. Malformed input raises ``ValueError`` /
+``TypeError`` naming the argument.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+METRIC_KEYS = ("zs_return", "seq_return", "delta_in_context", "delta_switch", "delta_adapt")
+ZS_MODES = ("first_encounter", "macro")
+
+
+def _as_returns(returns) -> np.ndarray:
+    try:
+        r = np.asarray(returns, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"returns must be a 2-D array of real numbers: {exc}") from None
+    if r.ndim != 2:
+        raise ValueError(f"returns must be 2-D [lifetimes, episodes], got shape {r.shape}")
+    if r.size == 0:
+        raise ValueError(
+            f"returns is empty (shape {r.shape}); need at least one lifetime and one episode"
+        )
+    bad = np.argwhere(~np.isfinite(r))
+    if bad.size:
+        i, j = (int(x) for x in bad[0])
+        raise ValueError(
+            f"returns[{i}, {j}] = {r[i, j]!r} is not finite ({len(bad)} non-finite entries)"
+        )
+    return r
+
+
+def _as_dynamics(dynamics, shape: tuple[int, ...]) -> np.ndarray:
+    m = np.asarray(dynamics)
+    if m.dtype == np.bool_ or not np.issubdtype(m.dtype, np.integer):
+        raise TypeError(f"dynamics must hold integer dynamics ids, got dtype {m.dtype}")
+    if m.shape != shape:
+        raise ValueError(f"dynamics has shape {m.shape} but returns has shape {shape}")
+    return m
+
+
+def switch_mask(dynamics) -> np.ndarray:
+    """Boolean ``[D, E]`` mask of ``S'``: ``j > 0`` and ``M[i, j] != M[i, j-1]``."""
+    m = np.asarray(dynamics)
+    if m.ndim != 2:
+        raise ValueError(f"dynamics must be 2-D [lifetimes, episodes], got shape {m.shape}")
+    out = np.zeros(m.shape, dtype=bool)
+    out[:, 1:] = m[:, 1:] != m[:, :-1]
+    return out
+
+
+def first_encounter_mask(dynamics) -> np.ndarray:
+    """Boolean ``[D, E]`` mask of ``S``: the earliest episode of each dynamic in each lifetime."""
+    m = np.asarray(dynamics)
+    if m.ndim != 2:
+        raise ValueError(f"dynamics must be 2-D [lifetimes, episodes], got shape {m.shape}")
+    _, codes = np.unique(m, return_inverse=True)
+    codes = codes.reshape(m.shape)
+    return _first_encounters(codes)
+
+
+def _first_encounters(codes: np.ndarray) -> np.ndarray:
+    d, e = codes.shape
+    n = int(codes.max()) + 1 if codes.size else 1
+    keys = np.arange(d, dtype=np.int64)[:, None] * n + codes
+    # np.unique reports the first flat (row-major) index of each (lifetime, dynamic) key, which is
+    # the earliest episode of that dynamic in that lifetime.
+    _, first_flat = np.unique(keys.ravel(), return_index=True)
+    out = np.zeros(d * e, dtype=bool)
+    out[first_flat] = True
+    return out.reshape(d, e)
+
+
+def phase_position(dynamics) -> np.ndarray:
+    """``[D, E]`` int array: 0 for the first episode of a phase, 1 for the second, and so on.
+
+    A phase starts at episode 0 and at every switch (``M[i, j] != M[i, j-1]``).
+    """
+    sw = switch_mask(dynamics)
+    pos = np.zeros(sw.shape, dtype=np.int64)
+    for j in range(1, sw.shape[1]):
+        pos[:, j] = np.where(sw[:, j], 0, pos[:, j - 1] + 1)
+    return pos
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """Row-local quantities of a validated ``(R, M)`` pair, reusable across row weightings."""
+
+    returns: np.ndarray  # float64 [D, E]
+    codes: np.ndarray  # dense dynamic codes [D, E]
+    n_dynamics: int
+    fe_rows: np.ndarray  # lifetime index of each first encounter
+    fe_codes: np.ndarray  # dynamic code of each first encounter
+    fe_returns: np.ndarray  # return of each first encounter
+    switch: np.ndarray  # bool [D, E]
+    adapt: np.ndarray  # bool [D, E]
+
+
+def _prepare(returns, dynamics) -> _Prepared:
+    r = _as_returns(returns)
+    m = _as_dynamics(dynamics, r.shape)
+    uniq, codes = np.unique(m, return_inverse=True)
+    codes = codes.reshape(m.shape)
+    first = _first_encounters(codes)
+    rows, cols = np.nonzero(first)
+    sw = switch_mask(m)
+    adapt = np.zeros_like(sw)
+    adapt[:, 1:] = ~sw[:, 1:]
+    return _Prepared(
+        returns=r,
+        codes=codes,
+        n_dynamics=len(uniq),
+        fe_rows=rows,
+        fe_codes=codes[rows, cols],
+        fe_returns=r[rows, cols],
+        switch=sw,
+        adapt=adapt,
+    )
+
+
+def _zs_by_code(p: _Prepared, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted per-dynamic zero-shot sums, counts and means (mean 0 where a dynamic is absent)."""
+    w = weights[p.fe_rows]
+    sums = np.bincount(p.fe_codes, weights=w * p.fe_returns, minlength=p.n_dynamics)
+    counts = np.bincount(p.fe_codes, weights=w, minlength=p.n_dynamics)
+    means = np.divide(sums, counts, out=np.zeros_like(sums), where=counts > 0)
+    return sums, counts, means
+
+
+def _masked_mean(weights: np.ndarray, values: np.ndarray, mask: np.ndarray) -> float:
+    den = float(weights @ mask.sum(axis=1))
+    if den == 0.0:
+        return float("nan")
+    return float(weights @ np.where(mask, values, 0.0).sum(axis=1)) / den
+
+
+def _metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
+    """The five metrics with lifetime ``i`` counted ``weights[i]`` times (bootstrap resampling)."""
+    sums, counts, zs_k = _zs_by_code(p, weights)
+    if zs == "first_encounter":
+        zs_return = float(sums.sum() / counts.sum())
+    else:
+        zs_return = float(zs_k[counts > 0].mean())
+    diff = p.returns - zs_k[p.codes]
+    n_cells = float(weights.sum()) * p.returns.shape[1]
+    return {
+        "zs_return": zs_return,
+        "seq_return": float(weights @ p.returns.sum(axis=1)) / n_cells,
+        "delta_in_context": float(weights @ diff.sum(axis=1)) / n_cells,
+        "delta_switch": _masked_mean(weights, diff, p.switch),
+        "delta_adapt": _masked_mean(weights, diff, p.adapt),
+    }
+
+
+def _check_zs(zs: str) -> None:
+    if zs not in ZS_MODES:
+        raise ValueError(f"zs must be one of {ZS_MODES}, got {zs!r}")
+
+
+def compute_metrics(returns, dynamics, *, zs: str = "first_encounter") -> dict[str, float]:
+    """ZS-Return, Seq-Return, Δ_In-Context, Δ_Switch and Δ_Adapt of ``R[D, E]`` under ``M[D, E]``.
+
+    Returns a dict with exactly the keys of :data:`METRIC_KEYS`. ``zs`` selects the ZS-Return
+    average: ``"first_encounter"`` (default, the paper's formula) or ``"macro"`` (the paper's
+    prose); the Δ metrics always use the per-dynamic ``R_ZS(k)``. See the module docstring for the
+    exact sets and for when a Δ is NaN.
+    """
+    _check_zs(zs)
+    p = _prepare(returns, dynamics)
+    return _metrics(p, np.ones(p.returns.shape[0]), zs)
+
+
+def zero_shot_by_dynamic(returns, dynamics) -> dict[int, float]:
+    """``R_ZS(k)`` for every dynamics id ``k`` in ``M``: mean return over its first encounters."""
+    p = _prepare(returns, dynamics)
+    _, _, zs_k = _zs_by_code(p, np.ones(p.returns.shape[0]))
+    ids = np.unique(np.asarray(dynamics))
+    return {int(k): float(v) for k, v in zip(ids, zs_k)}
+
+
+def _zs_gap(p: _Prepared) -> np.ndarray:
+    _, _, zs_k = _zs_by_code(p, np.ones(p.returns.shape[0]))
+    return p.returns - zs_k[p.codes]
+
+
+def delta_by_phase_episode(returns, dynamics, max_len: int | None = 5) -> np.ndarray:
+    """Δ_t within a phase (seed Tables 7/11): ``out[t]`` is the mean of ``R − R_ZS(M)`` over the
+    episodes that are the ``(t+1)``-th of their phase.
+
+    A phase starts at episode 0 and at each switch. ``max_len`` is the number of positions
+    reported (``None``: up to the longest phase). Positions no episode reaches are NaN.
+    """
+    p = _prepare(returns, dynamics)
+    pos = phase_position(p.codes)
+    longest = int(pos.max()) + 1
+    if max_len is None:
+        max_len = longest
+    elif isinstance(max_len, bool) or not isinstance(max_len, (int, np.integer)) or max_len < 1:
+        raise ValueError(f"max_len must be a positive int or None, got {max_len!r}")
+    gap = _zs_gap(p)
+    out = np.full(int(max_len), np.nan)
+    for t in range(min(int(max_len), longest)):
+        out[t] = gap[pos == t].mean()
+    return out
+
+
+def delta_by_episode(returns, dynamics, *, baseline: str = "dynamic") -> np.ndarray:
+    """Δ_t by lifetime episode (seed Tables 8/9 report indices 5, 11, 17, 23, i.e. Ep 6/12/18/24).
+
+    ``baseline="dynamic"`` (default) averages ``R[:, j] − R_ZS(M[:, j])`` over lifetimes, the
+    difference that section 4.3's Δ metrics use; ``baseline="zs"`` gives ``mean(R[:, j]) −
+    ZS-Return`` (first-encounter formula), the scalar form appendix C.2.2 writes as ``R_t − ZS``.
+    Returns a float array of length ``E``.
+    """
+    p = _prepare(returns, dynamics)
+    if baseline == "dynamic":
+        return _zs_gap(p).mean(axis=0)
+    if baseline == "zs":
+        zs_return = _metrics(p, np.ones(p.returns.shape[0]), "first_encounter")["zs_return"]
+        return p.returns.mean(axis=0) - zs_return
+    raise ValueError(f"baseline must be 'dynamic' or 'zs', got {baseline!r}")
+
+
+def mean_return_by_episode(returns) -> np.ndarray:
+    """Mean return over lifetimes of each inner episode: the adaptation curve, length ``E``."""
+    return _as_returns(returns).mean(axis=0)
+
+
+def bootstrap_ci(
+    returns,
+    dynamics,
+    *,
+    n_boot: int = 1000,
+    confidence: float = 0.95,
+    seed: int = 0,
+    zs: str = "first_encounter",
+) -> dict[str, tuple[float, float]]:
+    """Percentile bootstrap confidence intervals of :func:`compute_metrics`, resampling lifetimes.
+
+    Each of ``n_boot`` replicates draws ``D`` rows with replacement from a generator seeded with
+    ``seed`` (so the interval is reproducible) and recomputes every metric on them, ``R_ZS``
+    included. Returns ``{metric: (low, high)}``. A replicate where a Δ is undefined (no switch or
+    no non-switch episode among the drawn rows) is left out of that metric's interval; a metric
+    undefined on every replicate gets ``(nan, nan)``.
+    """
+    _check_zs(zs)
+    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
+        raise ValueError(f"n_boot must be a positive int, got {n_boot!r}")
+    if not 0.0 < float(confidence) < 1.0:
+        raise ValueError(f"confidence must lie strictly between 0 and 1, got {confidence!r}")
+    p = _prepare(returns, dynamics)
+    d = p.returns.shape[0]
+    rng = np.random.default_rng(seed)
+    samples = {k: np.empty(int(n_boot)) for k in METRIC_KEYS}
+    for b in range(int(n_boot)):
+        weights = np.bincount(rng.integers(0, d, size=d), minlength=d).astype(np.float64)
+        for k, v in _metrics(p, weights, zs).items():
+            samples[k][b] = v
+    tail = (1.0 - float(confidence)) / 2.0
+    out = {}
+    for k, s in samples.items():
+        s = s[np.isfinite(s)]
+        if s.size == 0:
+            out[k] = (float("nan"), float("nan"))
+        else:
+            low, high = np.quantile(s, [tail, 1.0 - tail])
+            out[k] = (float(low), float(high))
+    return out

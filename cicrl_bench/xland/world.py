@@ -1,0 +1,190 @@
+"""XLand-NS as a :class:`~cicrl_bench.domain.Domain`: one engine world whose ruleset the lifetime sets."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from ..domain import Domain
+from . import engine
+from .constants import NUM_ACTIONS, NUM_COLORS, NUM_TILES
+from .generator import PRESET_BY_DEPTH, PRESETS, sample_ruleset
+from .layouts import get_layout
+from .render import render_ansi, render_rgb
+from .ruleset import Ruleset, random_color_permutation
+from .splits import load_test_split, test_uids
+
+SPLITS = ("train", "test")
+
+
+def _check_positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+    return int(value)
+
+
+class XLandWorld(Domain):
+    """XLand-MiniGrid-style world of :mod:`cicrl_bench.xland.engine`, ruleset = dynamics.
+
+    * ``preset``: ruleset difficulty, one of ``generator.PRESETS`` ("trivial", "small", "medium",
+      "high": chain depth 0..3);
+    * ``split``: "train" samples procedural rulesets, never one of the shipped test rulesets;
+      "test" draws uniformly from the shipped test set of the preset;
+    * ``layout``: a room layout name of :mod:`cicrl_bench.xland.layouts` ("R1" = 9x9 one room);
+    * ``view_size``: side of the egocentric view (odd, >= 3);
+    * ``max_steps``: inner-episode step limit (default ``3 * H * W``);
+    * ``pool``: optional rulesets to draw from uniformly instead of the split (depth schedules
+      are then unavailable).
+
+    Dynamics parameters (from the schedule): ``{}`` a new ruleset; ``{"depth": d}`` a new ruleset
+    of depth ``d`` (preset ``PRESET_BY_DEPTH[d]``); ``{"cosmetic": k}`` the lifetime's base
+    ruleset recoloured by a random colour permutation (``k == 0``: the base itself).
+    """
+
+    def __init__(
+        self,
+        *,
+        preset: str = "small",
+        split: str = "train",
+        layout: str = "R1",
+        view_size: int = 5,
+        max_steps: int | None = None,
+        pool: Sequence[Ruleset] | None = None,
+    ):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+        self.preset = preset
+        self.split = split
+        self.layout = get_layout(layout)
+        self.view_size = view_size
+        self._offsets = engine.view_offsets(view_size)
+        cells = self.layout.height * self.layout.width
+        self.max_episode_steps = 3 * cells if max_steps is None else _check_positive_int("max_steps", max_steps)
+        if pool is not None:
+            pool = tuple(pool)
+            if not pool or not all(isinstance(rs, Ruleset) for rs in pool):
+                raise ValueError(f"pool must be a non-empty sequence of Ruleset, got {pool!r}")
+        self.pool = pool
+
+        high = np.empty((view_size, view_size, 2), dtype=np.uint8)
+        high[..., 0] = NUM_TILES - 1
+        high[..., 1] = NUM_COLORS - 1
+        self.observation_space = spaces.Box(0, high, dtype=np.uint8)
+        self.action_space = spaces.Discrete(NUM_ACTIONS)
+        self.reward_range = (0.0, 1.0)
+
+        self._base_seed: int | None = None
+        self._base: Ruleset | None = None
+        self._ruleset: Ruleset | None = None
+        self._state: engine.XLandState | None = None
+
+    # -- dynamics ------------------------------------------------------------------------------
+    def begin_lifetime(self, rng: np.random.Generator) -> None:
+        """Fix the seed of this lifetime's base ruleset (made only if a cosmetic phase needs it)."""
+        self._base_seed = int(rng.integers(0, 2**63))
+        self._base = None
+
+    def _new_ruleset(self, preset: str, rng: np.random.Generator) -> Ruleset:
+        if self.pool is not None:
+            return self.pool[int(rng.integers(len(self.pool)))]
+        if self.split == "train":
+            return sample_ruleset(rng, preset, exclude=test_uids())
+        tests = load_test_split(preset)
+        return tests[int(rng.integers(len(tests)))]
+
+    def make_dynamics(self, params: Mapping[str, Any], rng: np.random.Generator) -> Ruleset:
+        unknown = sorted(set(params) - {"depth", "cosmetic"})
+        if unknown or len(params) > 1:
+            raise ValueError(
+                f"XLand dynamics params take at most one of 'depth', 'cosmetic'; got {dict(params)!r}"
+            )
+        if not params:
+            return self._new_ruleset(self.preset, rng)
+        if "depth" in params:
+            depth = params["depth"]
+            if isinstance(depth, bool) or depth not in PRESET_BY_DEPTH:
+                raise ValueError(f"depth must be one of {sorted(PRESET_BY_DEPTH)}, got {depth!r}")
+            if self.pool is not None:
+                raise ValueError("depth params need procedural or test-split rulesets, not a pool")
+            return self._new_ruleset(PRESET_BY_DEPTH[depth], rng)
+        k = params["cosmetic"]
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise ValueError(f"cosmetic must be a non-negative int, got {k!r}")
+        if self._base_seed is None:
+            raise RuntimeError("cosmetic dynamics need begin_lifetime() first")
+        if self._base is None:
+            self._base = self._new_ruleset(self.preset, np.random.default_rng(self._base_seed))
+        if k == 0:
+            return self._base
+        return self._base.recolor(random_color_permutation(rng))
+
+    def dynamics_id(self, dynamics: Ruleset) -> int:
+        return dynamics.uid
+
+    # -- episodes ------------------------------------------------------------------------------
+    def reset_world(self, dynamics: Ruleset, rng: np.random.Generator) -> np.ndarray:
+        grid, keys, direction = engine.draw_episode(self.layout, rng)
+        goals, rules, tiles, counts = engine.stack_rulesets([dynamics])
+        self._state = engine.reset(grid[None], goals, rules, tiles, counts, keys[None], np.array([direction]))
+        self._ruleset = dynamics
+        return engine.observe(self._state, self._offsets)[0]
+
+    def step_world(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._state is None:
+            raise RuntimeError("step_world() before reset_world()")
+        reward, done, success = engine.step(self._state, np.array([action]), self.max_episode_steps)
+        obs = engine.observe(self._state, self._offsets)[0]
+        return obs, float(reward[0]), bool(done[0]), bool(success[0]), {}
+
+    # -- read-only accessors -------------------------------------------------------------------
+    def _require_state(self) -> engine.XLandState:
+        if self._state is None:
+            raise RuntimeError("no world yet: reset_world() first")
+        return self._state
+
+    @property
+    def ruleset(self) -> Ruleset | None:
+        """The ruleset in force in the current inner episode."""
+        return self._ruleset
+
+    @property
+    def grid(self) -> np.ndarray:
+        """The current ``(H, W, 2)`` grid (a read-only view)."""
+        view = self._require_state().grid[0].view()
+        view.setflags(write=False)
+        return view
+
+    @property
+    def agent_position(self) -> tuple[int, int]:
+        pos = self._require_state().agent_pos[0]
+        return int(pos[0]), int(pos[1])
+
+    @property
+    def agent_direction(self) -> int:
+        """0 up, 1 right, 2 down, 3 left."""
+        return int(self._require_state().agent_dir[0])
+
+    @property
+    def pocket(self) -> tuple[int, int]:
+        """The held ``(tile, colour)``; ``(0, 0)`` when empty-handed."""
+        pocket = self._require_state().pocket[0]
+        return int(pocket[0]), int(pocket[1])
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken in the current inner episode."""
+        return int(self._require_state().step_num[0])
+
+    # -- rendering -----------------------------------------------------------------------------
+    def render(self, mode: str) -> Any:
+        state = self._require_state()
+        if mode == "rgb_array":
+            return render_rgb(state.grid[0], self.agent_position, self.agent_direction, self.view_size)
+        if mode == "ansi":
+            return render_ansi(state.grid[0], self.agent_position, self.agent_direction, self.pocket)
+        raise ValueError(f"unknown render mode {mode!r}; valid modes: 'rgb_array', 'ansi'")

@@ -1,0 +1,95 @@
+"""Every registered ID: gymnasium and SB3 env checkers, string entry points, determinism across processes."""
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cicrl_bench
+
+XLAND_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/XLand")]
+KINETIX_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/Kinetix")]
+CASES = [(i, {}) for i in XLAND_IDS] + [
+    (i, {"obs_mode": mode}) for i in KINETIX_IDS for mode in ("pixels", "symbolic")
+]
+SHORT = {"episodes": 3}
+
+
+def lifetime_digest(env_id: str, seed: int, kwargs: dict, max_steps: int = 600) -> str:
+    """A hash of the observations, rewards and infos of (the start of) one lifetime."""
+    env = gym.make(env_id, **kwargs)
+    env.action_space.seed(seed)
+    h = hashlib.sha256()
+    obs, info = env.reset(seed=seed)
+    for _ in range(max_steps):
+        for key in sorted(obs):
+            h.update(np.ascontiguousarray(obs[key]).tobytes())
+        h.update(json.dumps(info, sort_keys=True, default=str).encode())
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        h.update(np.float64(reward).tobytes())
+        if terminated:
+            break
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("env_id,kwargs", CASES, ids=[f"{i}-{k}" for i, k in CASES])
+def test_gymnasium_check_env(env_id, kwargs):
+    env = gym.make(env_id, **SHORT, **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id,kwargs", CASES, ids=[f"{i}-{k}" for i, k in CASES])
+def test_sb3_check_env(env_id, kwargs):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    sb3_check_env(gym.make(env_id, **SHORT, **kwargs).unwrapped, warn=False)
+
+
+def test_all_ids_registered_with_string_entry_points():
+    for env_id in cicrl_bench.ENV_IDS:
+        spec = gym.spec(env_id)
+        assert isinstance(spec.entry_point, str)
+
+
+def test_make_with_module_prefix_needs_no_import():
+    code = "import gymnasium as gym; e = gym.make('cicrl_bench:CICRL/XLand-NS-v0'); e.reset(seed=0); print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize("env_id,kwargs", [("CICRL/XLand-NS-v0", {}), ("CICRL/Kinetix-NS-v0", {"obs_mode": "symbolic"})])
+def test_same_seed_same_lifetime_across_processes(env_id, kwargs):
+    here = lifetime_digest(env_id, 5, kwargs)
+    assert here == lifetime_digest(env_id, 5, kwargs)
+    assert here != lifetime_digest(env_id, 6, kwargs)
+    code = (
+        "import sys, json; sys.path.insert(0, 'tests'); from test_registered_envs import lifetime_digest; "
+        f"print(lifetime_digest({env_id!r}, 5, json.loads({json.dumps(kwargs)!r})))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == here
+
+
+def test_async_vector_env_rebuilds_envs_from_the_registry():
+    envs = gym.make_vec("CICRL/XLand-NS-v0", num_envs=2, vectorization_mode="async", episodes=2)
+    try:
+        obs, info = envs.reset(seed=0)
+        assert obs["obs"].shape[0] == 2
+        envs.step(np.array([0, 1]))
+    finally:
+        envs.close()
+
+
+def test_unknown_kwargs_and_names_fail_clearly():
+    with pytest.raises(ValueError, match="unknown schedule"):
+        gym.make("CICRL/XLand-NS-v0", schedule="weekly")
+    with pytest.raises(ValueError, match="preset"):
+        gym.make("CICRL/XLand-NS-v0", preset="impossible")
+    with pytest.raises(ValueError, match="obs_mode"):
+        gym.make("CICRL/Kinetix-NS-v0", obs_mode="sonar")

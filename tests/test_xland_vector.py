@@ -1,0 +1,113 @@
+"""XLandVectorEnv reproduces N single XLand-NS lifetimes (gymnasium's SyncVectorEnv) exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.spaces import MultiDiscrete
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+from cicrl_bench.xland.env import XLandEnv
+from cicrl_bench.xland.vector import XLandVectorEnv
+
+
+def assert_same(a, b, where=""):
+    """Equal values, dtypes and shapes, recursively through tuples, dicts and object arrays."""
+    if isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{where}[{k}]")
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (where, sorted(a), sorted(b))
+        for key in a:
+            assert_same(a[key], b[key], f"{where}/{key}")
+    elif isinstance(a, np.ndarray) and a.dtype == object:
+        assert isinstance(b, np.ndarray) and b.dtype == object and a.shape == b.shape, where
+        for x, y in zip(a, b):
+            if x is None:
+                assert y is None, where
+            else:
+                assert_same(x, y, f"{where}[]")
+    else:
+        x, y = np.asarray(a), np.asarray(b)
+        assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y), (where, a, b)
+
+
+def _compare(kwargs, n, steps, mode=AutoresetMode.NEXT_STEP, seed=7, reset_at=None):
+    reference = SyncVectorEnv([lambda: XLandEnv(**kwargs) for _ in range(n)], autoreset_mode=mode)
+    batched = XLandVectorEnv(n, autoreset_mode=mode, **kwargs)
+    assert batched.metadata["autoreset_mode"] == reference.metadata["autoreset_mode"] == mode
+    assert_same(reference.reset(seed=seed), batched.reset(seed=seed), "reset")
+    rng = np.random.default_rng(seed)
+    lifetime_ends = 0
+    for t in range(steps):
+        if t == reset_at:
+            mask = np.arange(n) % 2 == 0
+            seeds = [100 + i if i % 4 == 0 else None for i in range(n)]
+            expected = reference.reset(seed=seeds, options={"reset_mask": mask.copy()})
+            assert_same(expected, batched.reset(seed=seeds, options={"reset_mask": mask.copy()}), f"reset t{t}")
+            continue
+        actions = rng.integers(0, 6, size=n)
+        expected = reference.step(actions)
+        assert_same(expected, batched.step(actions), f"t{t}")
+        lifetime_ends += int(expected[2].sum())
+    assert lifetime_ends >= n  # every world went through lifetime ends and autoresets
+    return batched
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("notify", ["hidden", "flag"])
+def test_matches_sync_vector_env(mode, notify):
+    kwargs = dict(episodes=3, max_steps=12, preset="small", notify=notify)
+    _compare(kwargs, n=5, steps=300, mode=mode)
+
+
+@pytest.mark.parametrize(
+    ("schedule", "preset", "layout"),
+    [("cosmetic", "medium", "R4"), ("depth", "small", "R2"), ("ab_loop", "high", "R9"), ("dr", "trivial", "R6")],
+)
+def test_matches_sync_vector_env_across_schedules_with_partial_resets(schedule, preset, layout):
+    kwargs = dict(episodes=4, max_steps=25, schedule=schedule, preset=preset, layout=layout)
+    _compare(kwargs, n=6, steps=320, seed=11, reset_at=150)
+
+
+def test_spaces_and_state_accessors():
+    env = XLandVectorEnv(3, view_size=7)
+    single = XLandEnv(view_size=7)
+    assert env.single_observation_space == single.observation_space
+    assert env.single_action_space == single.action_space
+    assert env.action_space == MultiDiscrete([6, 6, 6])
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs["obs"].shape == (3, 7, 7, 2)
+    assert env.state.batch_size == 3 and len(env.rulesets) == 3
+    assert info["dynamics_id"].tolist() == [rs.uid for rs in env.rulesets]
+
+
+def test_bad_arguments_and_actions():
+    with pytest.raises(ValueError, match="num_envs"):
+        XLandVectorEnv(0)
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        XLandVectorEnv(2, autoreset_mode=AutoresetMode.DISABLED)
+    with pytest.raises(ValueError, match="layout"):
+        XLandVectorEnv(2, layout="R7")
+    env = XLandVectorEnv(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, dtype=np.int64))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="env 1"):
+        env.step(np.array([0, 6]))
+    with pytest.raises(ValueError, match="2 integer actions"):
+        env.step(np.array([0.0, 1.0]))
+    with pytest.raises(ValueError, match="2 integer actions"):
+        env.step(np.array([0, 1, 2]))
+
+
+def test_render_gives_one_frame_per_world():
+    env = XLandVectorEnv(2, render_mode="rgb_array", layout="R2")
+    env.reset(seed=1)
+    frames = env.render()
+    assert len(frames) == 2 and all(f.shape == (9 * 24, 9 * 24, 3) for f in frames)
+    text = XLandVectorEnv(2, render_mode="ansi")
+    text.reset(seed=1)
+    assert all(frame.endswith("holding: nothing") for frame in text.render())
