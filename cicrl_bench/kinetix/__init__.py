@@ -6,3 +6,6 @@ Modules: :mod:`~cicrl_bench.kinetix.level` (scene model and JSON format),
 (pixel and symbolic observations), :mod:`~cicrl_bench.kinetix.generator` (procedural
 training levels) and :mod:`~cicrl_bench.kinetix.world` (the domain the lifetime drives).
 """
+
+# Registers the scripted controllers that some shipped levels name as their solution.
+from cicrl_bench.kinetix import controllers as _controllers  # noqa: E402,F401
