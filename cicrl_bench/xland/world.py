@@ -1,4 +1,8 @@
-"""XLand-NS as a :class:`~cicrl_bench.domain.Domain`: one engine world whose ruleset the lifetime sets."""
+"""XLand-NS as a :class:`~cicrl_bench.domain.Domain`: one engine world whose ruleset the lifetime sets.
+
+Episodes start with :func:`.engine.reset` (so placement is the batched engine's) and are stepped by
+:class:`.scalar.ScalarWorld`, the engine's exact single-world counterpart in plain Python.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from .generator import PRESET_BY_DEPTH, PRESETS, sample_ruleset
 from .layouts import get_layout
 from .render import render_ansi, render_rgb
 from .ruleset import Ruleset, random_color_permutation
+from .scalar import ScalarWorld
 from .splits import load_test_split, test_uids
 
 SPLITS = ("train", "test")
@@ -62,9 +67,9 @@ class XLandWorld(Domain):
         self.split = split
         self.layout = get_layout(layout)
         self.view_size = view_size
-        self._offsets = engine.view_offsets(view_size)
         cells = self.layout.height * self.layout.width
         self.max_episode_steps = 3 * cells if max_steps is None else _check_positive_int("max_steps", max_steps)
+        self._world = ScalarWorld(self.layout.height, self.layout.width, view_size, self.max_episode_steps)
         if pool is not None:
             pool = tuple(pool)
             if not pool or not all(isinstance(rs, Ruleset) for rs in pool):
@@ -81,7 +86,7 @@ class XLandWorld(Domain):
         self._base_seed: int | None = None
         self._base: Ruleset | None = None
         self._ruleset: Ruleset | None = None
-        self._state: engine.XLandState | None = None
+        self._tables: tuple[np.ndarray, ...] = ()
 
     # -- dynamics ------------------------------------------------------------------------------
     def begin_lifetime(self, rng: np.random.Generator) -> None:
@@ -129,23 +134,25 @@ class XLandWorld(Domain):
     # -- episodes ------------------------------------------------------------------------------
     def reset_world(self, dynamics: Ruleset, rng: np.random.Generator) -> np.ndarray:
         grid, keys, direction = engine.draw_episode(self.layout, rng)
-        goals, rules, tiles, counts = engine.stack_rulesets([dynamics])
-        self._state = engine.reset(grid[None], goals, rules, tiles, counts, keys[None], np.array([direction]))
+        if dynamics is not self._ruleset:  # rulesets are immutable: their tables can be kept
+            self._tables = engine.stack_rulesets([dynamics])
+        goals, rules, tiles, counts = self._tables
+        self._world.load(engine.reset(grid[None], goals, rules, tiles, counts, keys[None], np.array([direction])))
         self._ruleset = dynamics
-        return engine.observe(self._state, self._offsets)[0]
+        return self._world.observe()
 
     def step_world(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._state is None:
+        if self._ruleset is None:
             raise RuntimeError("step_world() before reset_world()")
-        reward, done, success = engine.step(self._state, np.array([action]), self.max_episode_steps)
-        obs = engine.observe(self._state, self._offsets)[0]
-        return obs, float(reward[0]), bool(done[0]), bool(success[0]), {}
+        world = self._world
+        reward, done, success = world.step(int(action))
+        return world.observe(), reward, done, success, {}
 
     # -- read-only accessors -------------------------------------------------------------------
-    def _require_state(self) -> engine.XLandState:
-        if self._state is None:
+    def _require_world(self) -> ScalarWorld:
+        if self._ruleset is None:
             raise RuntimeError("no world yet: reset_world() first")
-        return self._state
+        return self._world
 
     @property
     def ruleset(self) -> Ruleset | None:
@@ -155,36 +162,32 @@ class XLandWorld(Domain):
     @property
     def grid(self) -> np.ndarray:
         """The current ``(H, W, 2)`` grid (a read-only view)."""
-        view = self._require_state().grid[0].view()
-        view.setflags(write=False)
-        return view
+        return self._require_world().grid
 
     @property
     def agent_position(self) -> tuple[int, int]:
-        pos = self._require_state().agent_pos[0]
-        return int(pos[0]), int(pos[1])
+        return self._require_world().agent_position
 
     @property
     def agent_direction(self) -> int:
         """0 up, 1 right, 2 down, 3 left."""
-        return int(self._require_state().agent_dir[0])
+        return self._require_world().agent_direction
 
     @property
     def pocket(self) -> tuple[int, int]:
         """The held ``(tile, colour)``; ``(0, 0)`` when empty-handed."""
-        pocket = self._require_state().pocket[0]
-        return int(pocket[0]), int(pocket[1])
+        return self._require_world().pocket
 
     @property
     def step_count(self) -> int:
         """Steps taken in the current inner episode."""
-        return int(self._require_state().step_num[0])
+        return self._require_world().step_count
 
     # -- rendering -----------------------------------------------------------------------------
     def render(self, mode: str) -> Any:
-        state = self._require_state()
+        world = self._require_world()
         if mode == "rgb_array":
-            return render_rgb(state.grid[0], self.agent_position, self.agent_direction, self.view_size)
+            return render_rgb(world.grid, world.agent_position, world.agent_direction, self.view_size)
         if mode == "ansi":
-            return render_ansi(state.grid[0], self.agent_position, self.agent_direction, self.pocket)
+            return render_ansi(world.grid, world.agent_position, world.agent_direction, world.pocket)
         raise ValueError(f"unknown render mode {mode!r}; valid modes: 'rgb_array', 'ansi'")
