@@ -266,10 +266,11 @@ def _action_checker(space: spaces.Space):
         low, high = int(space.start), int(space.start + space.n)
 
         def check(action):
-            if isinstance(action, np.ndarray) and action.ndim == 0:
-                action = action.item()
-            if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                raise ValueError(f"action {action!r} is not an integer action of {space}")
+            if type(action) is not int:  # the common case skips the type inspection below
+                if isinstance(action, np.ndarray) and action.ndim == 0:
+                    action = action.item()
+                if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+                    raise ValueError(f"action {action!r} is not an integer action of {space}")
             if not low <= action < high:
                 raise ValueError(f"action {action!r} is outside the action space {space}")
             return np.int64(action)
