@@ -277,13 +277,15 @@ def _action_checker(space: spaces.Space):
 
         return check
     if isinstance(space, spaces.Box):
-        low, high, shape, dtype = space.low, space.high, space.shape, space.dtype
+        shape, dtype = space.shape, space.dtype
+        bounds = list(zip(space.low.ravel().tolist(), space.high.ravel().tolist()))
 
         def check(action):
             arr = np.array(action, dtype=dtype)
             if arr.shape != shape:
                 raise ValueError(f"action shape {arr.shape} does not match the action space {space}")
-            if not (np.all(arr >= low) and np.all(arr <= high)):
+            # Python comparisons beat numpy reductions on a handful of values; NaN fails both.
+            if not all(lo <= v <= hi for (lo, hi), v in zip(bounds, arr.ravel().tolist())):
                 raise ValueError(f"action {arr.tolist()} is outside the action space {space} (NaN included)")
             return arr
 

@@ -93,3 +93,20 @@ def test_unknown_kwargs_and_names_fail_clearly():
         gym.make("CICRL/XLand-NS-v0", preset="impossible")
     with pytest.raises(ValueError, match="obs_mode"):
         gym.make("CICRL/Kinetix-NS-v0", obs_mode="sonar")
+
+
+@pytest.mark.parametrize(
+    "action", [[2, 0, 0, 0, 0, 0], [0, 0, 0, 0, -0.1, 0], [np.nan] * 6, [0] * 5], ids=["motor", "thruster", "nan", "shape"]
+)
+def test_kinetix_actions_outside_the_box_are_rejected_not_clipped(action):
+    env = gym.make("CICRL/Kinetix-NS-v0", obs_mode="symbolic", episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.array(action, dtype=np.float32))
+
+
+def test_xland_action_outside_discrete_space_is_rejected():
+    env = gym.make("CICRL/XLand-NS-v0", episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="outside the action space"):
+        env.step(6)

@@ -43,6 +43,7 @@ from cicrl_bench.kinetix.level import FLOOR_TOP, MAX_VERTICES, ROLES, SIZE_CAPS,
 from cicrl_bench.kinetix.simulator import (
     ANGULAR_VELOCITY_BOUND,
     POSITION_BOUNDS,
+    STATE_RECORD,
     VELOCITY_BOUND,
     Simulation,
 )
@@ -83,22 +84,27 @@ def pixel_space(image_size: int) -> spaces.Box:
 
 
 class PixelRenderer:
-    """Draws one simulation at ``image_size`` × ``image_size`` pixels."""
+    """Draws one simulation at ``image_size`` × ``image_size`` pixels.
+
+    The static scene is drawn once; each frame pastes it into a reused image and draws the
+    moving parts from :attr:`Simulation.state`.
+    """
 
     def __init__(self, sim: Simulation, image_size: int):
         self.sim = sim
         self.size = image_size
         self.scale = image_size / WORLD_SIZE
         self.mark = max(1.0, image_size / 80.0)
+        self._spoke = max(1, int(self.mark))
         level = sim.level
         base = Image.new("RGB", (image_size, image_size), BACKGROUND)
         draw = ImageDraw.Draw(base)
-        draw.rectangle([0, self._py(FLOOR_TOP), image_size, image_size], fill=FLOOR)
+        draw.rectangle([0, (WORLD_SIZE - FLOOR_TOP) * self.scale, image_size, image_size], fill=FLOOR)
         self._moving = []
-        for body, spec in zip(sim.bodies, level.bodies):
+        for offset, body, spec in zip(sim.state_offset, sim.bodies, level.bodies):
             colour = ROLE_COLOURS[spec.role][1 if spec.fixed else 0]
-            local = None if spec.shape == "circle" else np.asarray(spec.vertices, dtype=np.float64)
-            item = (body, local, spec.radius, colour)
+            local = None if spec.shape == "circle" else [(float(x), float(y)) for x, y in spec.vertices]
+            item = (offset, local, None if local else spec.radius * self.scale, colour)
             if spec.fixed:
                 self._draw_body(draw, item)
             else:
@@ -113,54 +119,53 @@ class PixelRenderer:
             else:
                 colour = MOTOR_COLOURS[j.motor.slot] if j.motor is not None else (255, 255, 255)
             self._joints.append((a, local, colour))
-        self._thrusters = [(sim.bodies[index[t.body]], t.position, t.angle, THRUSTER_COLOURS[t.slot])
-                           for t in level.thrusters]
+        self._thrusters = []
+        for t in level.thrusters:
+            i = index[t.body]
+            colour = THRUSTER_COLOURS[t.slot]
+            firing = tuple(min(255, v + 110) for v in colour)
+            self._thrusters.append((sim.bodies[i], sim.state_offset[i], t.position, t.angle, colour, firing))
         self._base = base
-
-    def _px(self, x):
-        return x * self.scale
-
-    def _py(self, y):
-        return (WORLD_SIZE - y) * self.scale
+        self._image = base.copy()
+        self._draw = ImageDraw.Draw(self._image)
 
     def _draw_body(self, draw: ImageDraw.ImageDraw, item):
-        body, local, radius, colour = item
-        x, y = body.position
+        offset, local, r, colour = item
+        angle, x, y = self.sim.state[offset: offset + 3]
+        scale = self.scale
+        c, s = math.cos(angle), math.sin(angle)
         if local is None:
-            cx, cy, r = self._px(x), self._py(y), radius * self.scale
+            cx, cy = x * scale, (WORLD_SIZE - y) * scale
             draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour, outline=OUTLINE)
-            c, s = math.cos(body.angle), math.sin(body.angle)
-            draw.line([cx, cy, cx + r * c, cy - r * s], fill=OUTLINE, width=max(1, int(self.mark)))
-            return
-        c, s = math.cos(body.angle), math.sin(body.angle)
-        wx = x + local[:, 0] * c - local[:, 1] * s
-        wy = y + local[:, 0] * s + local[:, 1] * c
-        pts = list(zip((wx * self.scale).tolist(), ((WORLD_SIZE - wy) * self.scale).tolist()))
-        draw.polygon(pts, fill=colour, outline=OUTLINE)
+            draw.line([cx, cy, cx + r * c, cy - r * s], fill=OUTLINE, width=self._spoke)
+        else:
+            pts = [((x + lx * c - ly * s) * scale, (WORLD_SIZE - (y + lx * s + ly * c)) * scale) for lx, ly in local]
+            draw.polygon(pts, fill=colour, outline=OUTLINE)
 
     def pixels(self) -> np.ndarray:
         """The current frame, shape ``(image_size, image_size, 3)``, dtype uint8."""
-        img = self._base.copy()
-        draw = ImageDraw.Draw(img)
+        img, draw = self._image, self._draw
+        img.paste(self._base)
+        draw_body = self._draw_body
         for item in self._moving:
-            self._draw_body(draw, item)
-        m = self.mark
+            draw_body(draw, item)
+        m, scale = self.mark, self.scale
         for body, local, colour in self._joints:
-            p = body.local_to_world(local)
-            cx, cy = self._px(p.x), self._py(p.y)
+            x, y = body.local_to_world(local)
+            cx, cy = x * scale, (WORLD_SIZE - y) * scale
             draw.ellipse([cx - m, cy - m, cx + m, cy + m], fill=colour, outline=OUTLINE)
-        for k, (body, point, angle, colour) in enumerate(self._thrusters):
-            p = body.local_to_world(point)
-            a = body.angle + angle
-            cx, cy = self._px(p.x), self._py(p.y)
+        state, thrust = self.sim.state, self.sim.thrust
+        L = 2.5 * m
+        for k, (body, offset, point, angle, colour, firing) in enumerate(self._thrusters):
+            x, y = body.local_to_world(point)
+            a = state[offset] + angle
+            cx, cy = x * scale, (WORLD_SIZE - y) * scale
             c, s = math.cos(a), -math.sin(a)
-            L = 2.5 * m
             tip = (cx + L * c, cy + L * s)
             left = (cx - L * 0.6 * c - L * 0.6 * s, cy - L * 0.6 * s + L * 0.6 * c)
             right = (cx - L * 0.6 * c + L * 0.6 * s, cy - L * 0.6 * s - L * 0.6 * c)
-            fill = colour if self.sim.thrust[k] == 0 else tuple(min(255, v + 110) for v in colour)
-            draw.polygon([tip, left, right], fill=fill, outline=OUTLINE)
-        return np.asarray(img, dtype=np.uint8)
+            draw.polygon([tip, left, right], fill=colour if thrust[k] == 0 else firing, outline=OUTLINE)
+        return np.frombuffer(img.tobytes(), dtype=np.uint8).reshape(self.size, self.size, 3)
 
 
 def _bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -186,21 +191,26 @@ def symbolic_space() -> spaces.Box:
 
 
 class SymbolicFeatures:
-    """Builds the symbolic vector of one simulation; the constant parts are filled once."""
+    """Builds the symbolic vector of one simulation.
+
+    The constant parts (presence, shapes, roles, wiring, fixed bodies) are filled once; each
+    call writes the changing entries, gathered from :attr:`Simulation.state` and the joint and
+    thruster anchors, into a copy of that template at precomputed indices.
+    """
 
     def __init__(self, sim: Simulation):
         level = sim.level
         self.sim = sim
         index = {b.id: i for i, b in enumerate(level.bodies)}
-        self._vec = np.zeros(SYMBOLIC_SIZE, dtype=np.float64)
-        body_rows = self._vec[: MAX_BODIES * BODY_FEATURES].reshape(MAX_BODIES, BODY_FEATURES)
+        vec = np.zeros(SYMBOLIC_SIZE, dtype=np.float64)
+        body_rows = vec[: MAX_BODIES * BODY_FEATURES].reshape(MAX_BODIES, BODY_FEATURES)
         off_j = MAX_BODIES * BODY_FEATURES
-        joint_rows = self._vec[off_j: off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
+        joint_rows = vec[off_j: off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
         off_t = off_j + MAX_JOINTS * JOINT_FEATURES
-        thr_rows = self._vec[off_t:].reshape(MAX_THRUSTERS, THRUSTER_FEATURES)
-        self._body_rows, self._joint_rows, self._thr_rows = body_rows, joint_rows, thr_rows
         tail = 11 + 2 * MAX_VERTICES
-        for i, b in enumerate(level.bodies):
+        targets = []  # vector index of each changing entry, in the order features() lists them
+        self._body_offsets = []  # state records of the moving bodies
+        for i, (b, body) in enumerate(zip(level.bodies, sim.bodies)):
             row = body_rows[i]
             row[0] = 1.0
             if b.shape == "circle":
@@ -211,7 +221,14 @@ class SymbolicFeatures:
                 row[11: 11 + flat.size] = flat
             row[tail + ROLES.index(b.role)] = 1.0
             row[tail + 4] = float(b.fixed)
-        self._joint_bodies = []
+            o = sim.state_offset[i]
+            if body.body_type == pymunk.Body.STATIC:
+                angle, x, y, vx, vy, w = sim.state[o: o + STATE_RECORD]
+                row[1:8] = (x, y, math.sin(angle), math.cos(angle), vx, vy, w)
+            else:
+                self._body_offsets.append(o)
+                targets += range(i * BODY_FEATURES + 1, i * BODY_FEATURES + 8)
+        self._joints = []
         for k, j in enumerate(level.joints):
             row = joint_rows[k]
             ia, ib = index[j.a], index[j.b]
@@ -225,39 +242,40 @@ class SymbolicFeatures:
                     body_rows[i][tail + 5 + j.motor.slot] = 1.0
             row[10] = float(j.limits is not None)
             row[13], row[14] = (ia + 1) / MAX_BODIES, (ib + 1) / MAX_BODIES
-            a, b = sim.bodies[ia], sim.bodies[ib]
-            self._joint_bodies.append((row, a, b, a.world_to_local(j.anchor), sim.rest_angles[k]))
+            a = sim.bodies[ia]
+            self._joints.append((a, a.world_to_local(j.anchor), sim.state_offset[ia], sim.state_offset[ib],
+                                 sim.rest_angles[k]))
+            base = off_j + k * JOINT_FEATURES
+            targets += (base + 1, base + 2, base + 11, base + 12)
         self._thrusters = []
         for k, t in enumerate(level.thrusters):
-            row = thr_rows[k]
             i = index[t.body]
-            row[0] = 1.0
-            row[5 + t.slot] = 1.0
-            row[7] = (i + 1) / MAX_BODIES
+            base = off_t + k * THRUSTER_FEATURES
+            vec[base] = 1.0
+            vec[base + 5 + t.slot] = 1.0
+            vec[base + 7] = (i + 1) / MAX_BODIES
             body_rows[i][tail + 9 + t.slot] = 1.0
-            self._thrusters.append((row, sim.bodies[i], t.position, t.angle))
-        self._bodies = [(body_rows[i], body) for i, body in enumerate(sim.bodies)
-                        if body.body_type != pymunk.Body.STATIC]
-        for i, body in enumerate(sim.bodies):
-            if body.body_type == pymunk.Body.STATIC:
-                self._fill_body(body_rows[i], body)
-
-    @staticmethod
-    def _fill_body(row, body):
-        x, y = body.position
-        vx, vy = body.velocity
-        row[1:8] = (x, y, math.sin(body.angle), math.cos(body.angle), vx, vy, body.angular_velocity)
+            self._thrusters.append((sim.bodies[i], t.position, sim.state_offset[i], t.angle))
+            targets += range(base + 1, base + 5)
+        self._template = vec.astype(np.float32)
+        self._targets = np.array(targets, dtype=np.intp)
 
     def features(self) -> np.ndarray:
         """The current symbolic observation (a fresh float32 array)."""
-        for row, body in self._bodies:
-            self._fill_body(row, body)
-        for row, a, b, local, rest in self._joint_bodies:
-            p = a.local_to_world(local)
-            rel = b.angle - a.angle - rest
-            row[1], row[2], row[11], row[12] = p.x, p.y, math.sin(rel), math.cos(rel)
-        for row, body, point, angle in self._thrusters:
-            p = body.local_to_world(point)
-            a = body.angle + angle
-            row[1], row[2], row[3], row[4] = p.x, p.y, math.sin(a), math.cos(a)
-        return self._vec.astype(np.float32)
+        state = self.sim.state
+        sin, cos = math.sin, math.cos
+        values = []
+        for o in self._body_offsets:
+            angle, x, y, vx, vy, w = state[o: o + STATE_RECORD]
+            values += (x, y, sin(angle), cos(angle), vx, vy, w)
+        for a, local, oa, ob, rest in self._joints:
+            x, y = a.local_to_world(local)
+            rel = state[ob] - state[oa] - rest
+            values += (x, y, sin(rel), cos(rel))
+        for body, point, o, angle in self._thrusters:
+            x, y = body.local_to_world(point)
+            t = state[o] + angle
+            values += (x, y, sin(t), cos(t))
+        out = self._template.copy()
+        out[self._targets] = values
+        return out

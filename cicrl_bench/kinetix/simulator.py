@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+import pymunk.batch
 
 from cicrl_bench.kinetix.level import (
     EPISODE_STEPS,
@@ -55,6 +56,7 @@ __all__ = [
     "POSITION_BOUNDS",
     "VELOCITY_BOUND",
     "ANGULAR_VELOCITY_BOUND",
+    "STATE_RECORD",
     "ACTION_LOW",
     "ACTION_HIGH",
     "Simulation",
@@ -74,6 +76,10 @@ ACTION_LOW = np.array([-1.0] * NUM_MOTOR_SLOTS + [0.0] * NUM_THRUSTER_SLOTS)
 ACTION_HIGH = np.ones(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
 _GREEN, _BLUE, _RED = ROLES.index("green"), ROLES.index("blue"), ROLES.index("red")
 _WALL = 1.0  # wall and floor thickness beyond the view, metres
+_STATE_FIELDS = (pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION
+                 | pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY)
+#: Floats per body in :attr:`Simulation.state`: angle, x, y, vx, vy, ω (pymunk's batch packing order).
+STATE_RECORD = 6
 
 
 @dataclass
@@ -173,7 +179,11 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
 class Simulation:
     """One inner episode of ``level`` under ``profile``; :meth:`step` advances one agent step.
 
-    ``bodies`` (pymunk bodies in level order) are exposed for analysis and tests.
+    ``bodies`` (pymunk bodies in level order) are exposed for analysis and tests. ``state`` is
+    the pose and velocity of every body as read after the last physics substep (at
+    construction: the initial pose), a flat list of :data:`STATE_RECORD` floats per body; the
+    record of level body ``i`` starts at ``state_offset[i]``. The observations are built from
+    it, so the physics state is read once per substep.
     """
 
     def __init__(
@@ -204,10 +214,19 @@ class Simulation:
         self.rest_angles = scene.rest_angles
         self._motors = scene.motors
         self._thrusters = scene.thrusters
-        self._moving = [b for b in self.bodies if b.body_type != pymunk.Body.STATIC]
         roles = [b.role for b in level.bodies]
-        self._pairs = [(self.bodies[g], self.bodies[k]) for g, rg in enumerate(roles) if rg == "green"
-                       for k, rk in enumerate(roles) if rk == "blue"]
+        self._pairs = [(self.bodies[g], self.bodies[g].center_of_gravity, self.bodies[k],
+                        self.bodies[k].center_of_gravity)
+                       for g, rg in enumerate(roles) if rg == "green" for k, rk in enumerate(roles) if rk == "blue"]
+        # Records come in the space's body iteration order, which stays fixed for the episode:
+        # no body is added or removed and bodies never sleep (the sleep threshold stays infinite).
+        self._buffer = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(self.space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
+        record = {body_id: k for k, body_id in enumerate(memoryview(self._buffer.int_buf()).cast("P").tolist())}
+        self.state_offset = [STATE_RECORD * record[b.id] for b in self.bodies]
+        self._moving_offsets = [o for o, b in zip(self.state_offset, self.bodies) if b.body_type != pymunk.Body.STATIC]
+        self.state: list[float] = []
+        self._read_state()
         self._contact = 0  # 1: green touched blue, 2: green touched red, in the current substep
         self.space.on_collision(_GREEN, _BLUE, begin=self._on_goal)
         self.space.on_collision(_GREEN, _RED, begin=self._on_hazard)
@@ -225,21 +244,26 @@ class Simulation:
     def distance(self) -> float:
         """Sum over (green, blue) pairs of the distance between their centres of mass."""
         total = 0.0
-        for g, b in self._pairs:
-            p = g.local_to_world(g.center_of_gravity) - b.local_to_world(b.center_of_gravity)
+        for g, g_cog, b, b_cog in self._pairs:
+            p = g.local_to_world(g_cog) - b.local_to_world(b_cog)
             total += math.hypot(p.x, p.y)
         return total
 
+    def _read_state(self) -> None:
+        buffer = self._buffer
+        buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, buffer)
+        self.state = memoryview(buffer.float_buf()).cast("d").tolist()
+
     def _in_bounds(self) -> bool:
         lo, hi = POSITION_BOUNDS
-        for b in self._moving:
-            x, y = b.position
-            vx, vy = b.velocity
-            w = b.angular_velocity
+        s = self.state
+        for o in self._moving_offsets:
+            angle, x, y, vx, vy, w = s[o: o + STATE_RECORD]
             # written so that NaN fails every comparison
             if not (lo <= x <= hi and lo <= y <= hi and -VELOCITY_BOUND <= vx <= VELOCITY_BOUND
                     and -VELOCITY_BOUND <= vy <= VELOCITY_BOUND
-                    and -ANGULAR_VELOCITY_BOUND <= w <= ANGULAR_VELOCITY_BOUND and math.isfinite(b.angle)):
+                    and -ANGULAR_VELOCITY_BOUND <= w <= ANGULAR_VELOCITY_BOUND and -math.inf < angle < math.inf):
                 return False
         return True
 
@@ -250,27 +274,34 @@ class Simulation:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != ACTION_LOW.shape:
             raise ValueError(f"action: must have shape {ACTION_LOW.shape}, got {a.shape}")
-        if not (np.all(a >= ACTION_LOW) and np.all(a <= ACTION_HIGH)):
-            raise ValueError(f"action: must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {a.tolist()}")
+        u = a.tolist()
+        m0, m1, m2, m3, t0, t1 = u
+        # written so that NaN fails every comparison
+        if not (-1.0 <= m0 <= 1.0 and -1.0 <= m1 <= 1.0 and -1.0 <= m2 <= 1.0 and -1.0 <= m3 <= 1.0
+                and 0.0 <= t0 <= 1.0 and 0.0 <= t1 <= 1.0):
+            raise ValueError(f"action: must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {u}")
         for motor, slot, rate, torque in self._motors:
-            u = a[slot]
-            motor.max_force = torque if u != 0.0 else 0.0
-            motor.rate = rate * u
+            x = u[slot]
+            motor.max_force = torque if x != 0.0 else 0.0
+            motor.rate = rate * x
         pushes = []
         for k, (body, slot, cap, c, s, point) in enumerate(self._thrusters):
-            f = cap * a[NUM_MOTOR_SLOTS + slot]
-            self.thrust[k] = a[NUM_MOTOR_SLOTS + slot]
+            x = u[NUM_MOTOR_SLOTS + slot]
+            self.thrust[k] = x
+            f = cap * x
             if f != 0.0:
                 pushes.append((body, (f * c, f * s), point))
 
         self.steps += 1
         reward, success, extra = 0.0, False, {}
         done = False
+        space = self.space
         for _ in range(self.substeps):
             for body, force, point in pushes:
                 body.apply_force_at_local_point(force, point)
             self._contact = 0
-            self.space.step(DT)
+            space.step(DT)
+            self._read_state()
             if not self._in_bounds():
                 self.done = True
                 self._last_distance = None
