@@ -29,6 +29,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1_000_000)
     parser.add_argument("--env", default="CICRL/XLand-NS-v0")
     parser.add_argument("--env-kwargs", default="{}", help="JSON dict of make() kwargs")
+    parser.add_argument("--warmup", type=int, default=100_000, help="steps before the baseline reading")
     args = parser.parse_args()
     import json
 
@@ -36,8 +37,7 @@ def main() -> None:
     env.reset(seed=0)
     sample = env.action_space.sample
     env.action_space.seed(0)
-    warmup = min(20_000, args.steps // 10)
-    for _ in range(warmup):
+    for _ in range(args.warmup):
         if env.step(sample())[2]:
             env.reset()
     gc.collect()
@@ -49,7 +49,7 @@ def main() -> None:
         if i % (args.steps // 10) == 0:
             gc.collect()
             marks.append(rss_mb())
-    print(f"{args.env}: RSS after warm-up {start:.1f} MB; every {args.steps // 10:,} steps: "
+    print(f"{args.env}: RSS after {args.warmup:,} warm-up steps {start:.1f} MB; every {args.steps // 10:,} steps: "
           + ", ".join(f"{m:.1f}" for m in marks))
     print(f"growth over {args.steps:,} steps: {marks[-1] - start:+.2f} MB")
 

@@ -2,29 +2,62 @@
 
     python benchmarks/xland_batched.py [--sizes 1 64 1024 8192] [--steps 200]
 
-``--steps`` is the number of batched steps per measurement; env-steps/s = batch size × steps / time.
+Every column is env-steps/s (batch size × batched steps / seconds) with uniformly random actions:
+
+* ``engine``: :func:`engine.step` + :func:`engine.observe` on one batch, no resets (the kernel);
+* ``vector env``: ``gymnasium.make_vec("CICRL/XLand-NS-v0", vectorization_mode="vector_entry_point")``
+  over ``--steps`` steps right after ``reset`` (few inner episodes end in that window);
+* ``sustained``: the same env over whole inner-episode lengths (``3·H·W`` steps, after as many to
+  warm up), so every world's episode ends once by success or step limit in the window: this
+  includes the inner-episode resets, ruleset draws and lifetime bookkeeping of long runs.
+
+``--steps`` is raised to at least ``20000 / batch size`` (and the sustained window to as many
+episode lengths) so that small batches are timed long enough.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import gymnasium as gym
 import numpy as np
 
 import cicrl_bench  # noqa: F401
+from cicrl_bench.xland import engine
+
+ENV_ID = "CICRL/XLand-NS-v0"
 
 
-def cicrl_rate(num_envs: int, steps: int) -> float:
-    envs = gym.make_vec("CICRL/XLand-NS-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+def _make(num_envs: int):
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
     envs.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.integers(0, 6, size=(steps, num_envs))
-    for a in actions[: max(steps // 10, 1)]:  # warm-up
-        envs.step(a)
+    return envs
+
+
+def engine_rate(num_envs: int, steps: int) -> float:
+    """The engine alone: step and observe one batch of fresh worlds ``steps`` times."""
+    envs = _make(num_envs)
+    state, offsets, max_steps = envs.state, engine.view_offsets(envs.view_size), envs.max_episode_steps
+    actions = np.random.default_rng(0).integers(0, 6, size=(steps, num_envs))
     start = time.perf_counter()
     for a in actions:
+        engine.step(state, a, max_steps)
+        engine.observe(state, offsets)
+    rate = num_envs * steps / (time.perf_counter() - start)
+    envs.close()
+    return rate
+
+
+def vector_rate(num_envs: int, steps: int, warm_up: int) -> float:
+    """The vector env: ``warm_up`` untimed steps after reset, then ``steps`` timed ones."""
+    envs = _make(num_envs)
+    actions = np.random.default_rng(0).integers(0, 6, size=(warm_up + steps, num_envs))
+    for a in actions[:warm_up]:
+        envs.step(a)
+    start = time.perf_counter()
+    for a in actions[warm_up:]:
         envs.step(a)
     rate = num_envs * steps / (time.perf_counter() - start)
     envs.close()
@@ -55,17 +88,23 @@ def jax_rate(num_envs: int, steps: int) -> float | None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
     parser.add_argument("--steps", type=int, default=200)
     args = parser.parse_args()
-    print(f"{'envs':>6} {'cicrl-bench XLand-NS':>24} {'XLand-MiniGrid (JAX CPU)':>26}")
+    episode = gym.make(ENV_ID).unwrapped.domain.max_episode_steps
+    header = ("envs", "engine", "vector env", "sustained", "XLand-MiniGrid (JAX CPU)")
+    print(f"{header[0]:>6} {header[1]:>14} {header[2]:>14} {header[3]:>14} {header[4]:>26}   (env-steps/s)")
     for n in args.sizes:
         steps = max(args.steps, 20_000 // n)
-        ours = cicrl_rate(n, steps)
+        window = episode * math.ceil(steps / episode)
         ref = jax_rate(n, steps)
-        ref_text = f"{ref:>18,.0f} steps/s" if ref else f"{'not installed':>26}"
-        print(f"{n:>6} {ours:>16,.0f} steps/s {ref_text}")
+        ref_text = f"{ref:>26,.0f}" if ref else f"{'not installed':>26}"
+        print(
+            f"{n:>6} {engine_rate(n, steps):>14,.0f} {vector_rate(n, steps, max(steps // 10, 1)):>14,.0f} "
+            f"{vector_rate(n, window, window):>14,.0f} {ref_text}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

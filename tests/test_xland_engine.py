@@ -246,6 +246,54 @@ def test_rules_apply_in_slot_order():
     assert tuple(state.pocket[0]) == RED_BALL
 
 
+def stack_worlds(worlds):
+    """One batch holding copies of the single worlds ``worlds`` (of one size), rule slots padded."""
+    n, cells = len(worlds), worlds[0].grid[0, ..., 0].size
+    batch = engine.reset(
+        np.repeat(worlds[0].grid, n, axis=0), np.zeros((n, 5), np.uint8), np.zeros((n, 1, 7), np.uint8),
+        np.zeros((n, 1, 2), np.uint8), np.zeros(n, np.int64), np.zeros((n, cells)), np.zeros(n, np.int64),
+    )
+    for i, world in enumerate(worlds):
+        batch.assign(np.array([i]), world)
+    return batch
+
+
+def test_rule_chains_within_one_step_match_single_worlds_in_a_batch():
+    to_pyr = (C.RULE_AGENT_NEAR, *BLUE_SQUARE, 0, 0, *GREEN_PYR)
+    to_key = (C.RULE_AGENT_NEAR, *GREEN_PYR, 0, 0, *YELLOW_KEY)
+    to_ball = (C.RULE_AGENT_NEAR_UP, *YELLOW_KEY, 0, 0, *RED_BALL)
+    idle = (C.RULE_AGENT_NEAR, *RED_BALL, 0, 0, *BLUE_SQUARE)
+    chains = {  # rule slots -> what the square in front of the blocked agent becomes
+        (to_pyr, to_key): YELLOW_KEY,  # the second slot sees the first one's product
+        (to_key, to_pyr): GREEN_PYR,  # an earlier slot does not see a later one's
+        (idle, to_pyr): GREEN_PYR,
+        (to_pyr, to_key, to_ball): RED_BALL,
+        (to_pyr, idle, to_key, idle): YELLOW_KEY,
+        (idle,): BLUE_SQUARE,
+    }
+    worlds = [make_world((3, 3), UP, rules=list(rules), objects={(2, 3): BLUE_SQUARE}) for rules in chains]
+    batch = stack_worlds(worlds)
+    engine.step(batch, np.full(len(worlds), FWD), 100)
+    for i, (world, expected) in enumerate(zip(worlds, chains.values())):
+        act(world, FWD)
+        assert tuple(batch.grid[i, 2, 3]) == cell(world, 2, 3) == expected
+        assert np.array_equal(batch.grid[i], world.grid[0])
+
+
+def test_assign_takes_worlds_with_fewer_or_more_rule_slots():
+    to_pyr = (C.RULE_AGENT_NEAR, *BLUE_SQUARE, 0, 0, *GREEN_PYR)
+    to_key = (C.RULE_AGENT_NEAR, *GREEN_PYR, 0, 0, *YELLOW_KEY)
+    objects = {(2, 3): BLUE_SQUARE}
+    batch = stack_worlds([make_world((3, 3), UP, rules=[to_pyr, to_key], objects=objects) for _ in range(3)])
+    batch.assign(np.array([1]), make_world((3, 3), UP, rules=[to_pyr], objects=objects))
+    assert batch.rules.shape[1] == 2 and not batch.rules[1, 1].any()
+    wide = make_world((3, 3), UP, rules=[to_key, to_key, to_key, to_pyr], objects=objects)
+    batch.assign(np.array([2]), wide)
+    assert batch.rules.shape[1] == 4 and wide.rules.shape[1] == 4
+    engine.step(batch, np.full(3, FWD), 100)
+    assert [tuple(batch.grid[i, 2, 3]) for i in range(3)] == [YELLOW_KEY, GREEN_PYR, GREEN_PYR]
+
+
 # --- goals ------------------------------------------------------------------------------------
 def test_agent_hold_goal():
     goal = (C.GOAL_AGENT_HOLD, *RED_BALL, 0, 0)

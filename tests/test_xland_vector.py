@@ -71,6 +71,12 @@ def test_matches_sync_vector_env_across_schedules_with_partial_resets(schedule, 
     _compare(kwargs, n=6, steps=320, seed=11, reset_at=150)
 
 
+def test_matches_sync_vector_env_on_a_larger_batch_of_deep_rulesets():
+    # many worlds and rule slots per step: rule chains, goals and resets of different worlds mix
+    kwargs = dict(episodes=3, max_steps=20, preset="high", layout="R2")
+    _compare(kwargs, n=32, steps=130)
+
+
 def test_spaces_and_state_accessors():
     env = XLandVectorEnv(3, view_size=7)
     single = XLandEnv(view_size=7)

@@ -26,11 +26,14 @@ All randomness enters as arrays (:func:`draw_episode` draws them from one enviro
 ``np.random.Generator``), so a batch of ``B`` worlds and ``B`` separate single worlds consume
 randomness identically and produce identical trajectories. :func:`step` mutates the state in
 place; rule and goal dispatch tables are precomputed in :func:`reset` so a step only gathers,
-compares and scatters.
+compares and scatters. Internally a ``(tile, colour)`` pair is handled as one uint16 code read
+through a view of the uint8 arrays (so ``state.grid`` must stay C-contiguous), cells as flat
+indices into the batch, and only the worlds whose action can change something are visited.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
@@ -165,20 +168,26 @@ class XLandState:
         """Overwrite worlds ``index`` with the worlds of ``other`` (rule slots padded to match)."""
         if other.grid.shape[1:] != self.grid.shape[1:]:
             raise ValueError(f"grid shape {other.grid.shape[1:]} does not match {self.grid.shape[1:]}")
-        r_self, r_other = self.rules.shape[1], other.rules.shape[1]
-        if r_other > r_self:
+        r_other = other.rules.shape[1]
+        if r_other > self.rules.shape[1]:
             self._pad_rules(r_other)
-        elif r_other < r_self:
-            other._pad_rules(r_self)
         for f in fields(self):
-            getattr(self, f.name)[index] = getattr(other, f.name)
+            mine, theirs = getattr(self, f.name), getattr(other, f.name)
+            if f.name in _RULE_FIELDS:  # zeros are the tables of an empty rule
+                mine[index, :r_other] = theirs
+                mine[index, r_other:] = 0
+            else:
+                mine[index] = theirs
 
     def _pad_rules(self, n_slots: int) -> None:
-        for name in ("rules", "rule_cat", "rule_trig", "rule_dirs_a", "rule_dirs_b", "rule_left"):
+        for name in _RULE_FIELDS:
             arr = getattr(self, name)
             pad = [(0, 0)] * arr.ndim
             pad[1] = (0, n_slots - arr.shape[1])
             setattr(self, name, np.pad(arr, pad))
+
+
+_RULE_FIELDS = ("rules", "rule_cat", "rule_trig", "rule_dirs_a", "rule_dirs_b", "rule_left")
 
 
 def draw_episode(layout: Layout, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, int]:
@@ -305,153 +314,14 @@ def reset(
 def observe(state: XLandState, offsets: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """The ``(B, V, V, 2)`` egocentric views for ``offsets = view_offsets(V)``."""
     n_env, height, width, _ = state.grid.shape
-    ys = state.agent_pos[:, 0, None, None] + offsets[0][state.agent_dir]
-    xs = state.agent_pos[:, 1, None, None] + offsets[1][state.agent_dir]
-    outside = (ys < 0) | (ys >= height) | (xs < 0) | (xs >= width)
-    rows = np.arange(n_env)[:, None, None]
-    view = state.grid[rows, _clip(ys, height), _clip(xs, width)]
-    view[outside] = 0
-    return view
-
-
-def _clip(index: np.ndarray, size: int) -> np.ndarray:
-    """``index`` clamped to ``[0, size)`` (cheaper than ``np.clip`` for small arrays)."""
-    return np.minimum(np.maximum(index, 0), size - 1)
-
-
-def _tiles_equal(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a[..., 0] == b[..., 0]) & (a[..., 1] == b[..., 1])
-
-
-def _neighbours(grid: np.ndarray, rows: np.ndarray, ys: np.ndarray, xs: np.ndarray):
-    """The 4 neighbours (up, right, down, left) of cells ``(ys, xs)``: tiles (n,4,2), rows, cols, inside."""
-    ny = ys[:, None] + _DY[None, :]
-    nx = xs[:, None] + _DX[None, :]
-    height, width = grid.shape[1:3]
-    inside = (ny >= 0) & (ny < height) & (nx >= 0) & (nx < width)
-    ny, nx = _clip(ny, height), _clip(nx, width)
-    tiles = grid[rows[:, None], ny, nx]
-    tiles[~inside] = 0
-    return tiles, ny, nx, inside
-
-
-def _apply_action(state: XLandState, actions: np.ndarray, rows: np.ndarray):
-    """Apply ``actions`` in place; return the changed positions ``(ys, xs)``."""
-    grid = state.grid
-    height, width = grid.shape[1:3]
-    y, x, d = state.agent_pos[:, 0], state.agent_pos[:, 1], state.agent_dir
-    fy = _clip(y + _DY[d], height)
-    fx = _clip(x + _DX[d], width)
-    front = grid[rows, fy, fx]
-
-    move = (actions == MOVE_FORWARD) & _WALKABLE[front[:, 0]]
-    state.agent_pos[move, 0] = fy[move]
-    state.agent_pos[move, 1] = fx[move]
-    state.agent_dir[:] = np.where(actions == TURN_RIGHT, (d + 1) % 4, np.where(actions == TURN_LEFT, (d + 3) % 4, d))
-
-    empty_pocket = state.pocket[:, 0] == EMPTY
-    pick = (actions == PICK_UP) & _PICKABLE[front[:, 0]] & empty_pocket
-    if pick.any():
-        state.pocket[pick] = front[pick]
-        grid[rows[pick], fy[pick], fx[pick]] = _FLOOR_TILE
-    put = (actions == PUT_DOWN) & _CAN_PUT[front[:, 0]] & ~empty_pocket
-    if put.any():
-        grid[rows[put], fy[put], fx[put]] = state.pocket[put]
-        state.pocket[put] = 0
-    toggle = actions == TOGGLE
-    if toggle.any():
-        kind = front[:, 0]
-        has_key = (state.pocket[:, 0] == KEY) & (state.pocket[:, 1] == front[:, 1])
-        opens = toggle & (((kind == DOOR_LOCKED) & has_key) | (kind == DOOR_CLOSED))
-        closes = toggle & (kind == DOOR_OPEN)
-        grid[rows[opens], fy[opens], fx[opens], 0] = DOOR_OPEN
-        grid[rows[closes], fy[closes], fx[closes], 0] = DOOR_CLOSED
-
-    at_front = (actions == PICK_UP) | (actions == PUT_DOWN) | toggle
-    ys = np.where(at_front, fy, state.agent_pos[:, 0])
-    xs = np.where(at_front, fx, state.agent_pos[:, 1])
-    return ys, xs
-
-
-def _apply_rules(state: XLandState, actions: np.ndarray, rows: np.ndarray, ys: np.ndarray, xs: np.ndarray):
-    """Check every rule slot in order, in place."""
-    active = state.rule_trig[rows, :, actions]  # (B, R)
-    for r in np.flatnonzero(active.any(axis=0)):
-        act = active[:, r]
-        cat = state.rule_cat[:, r]
-        rule = state.rules[:, r]
-        hold = act & (cat == _R_HOLD)
-        if hold.any():
-            hit = hold & _tiles_equal(state.pocket, rule[:, 1:3])
-            state.pocket[hit] = rule[hit, 5:7]
-        near = act & (cat == _R_AGENT)
-        if near.any():
-            e = np.flatnonzero(near)
-            nb, ny, nx, _ = _neighbours(state.grid, e, state.agent_pos[e, 0], state.agent_pos[e, 1])
-            hit = state.rule_dirs_a[e, r] & _tiles_equal(nb, rule[e, None, 1:3])
-            ei, j = np.nonzero(hit)
-            state.grid[e[ei], ny[ei, j], nx[ei, j]] = rule[e[ei], 5:7]
-        tile_rule = act & (cat == _R_TILE)
-        if tile_rule.any():
-            e = np.flatnonzero(tile_rule)
-            tile = state.grid[e, ys[e], xs[e]]
-            is_a = _tiles_equal(tile, rule[e, 1:3])
-            is_b = _tiles_equal(tile, rule[e, 3:5])
-            keep = is_a | is_b
-            if not keep.any():
-                continue
-            e, is_a, is_b = e[keep], is_a[keep], is_b[keep]
-            nb, ny, nx, _ = _neighbours(state.grid, e, ys[e], xs[e])
-            hit = (is_a[:, None] & state.rule_dirs_a[e, r] & _tiles_equal(nb, rule[e, None, 3:5])) | (
-                is_b[:, None] & state.rule_dirs_b[e, r] & _tiles_equal(nb, rule[e, None, 1:3])
-            )
-            ei, j = np.nonzero(hit)
-            state.grid[e[ei], ny[ei, j], nx[ei, j]] = rule[e[ei], 5:7]
-            fired = hit.any(axis=1)
-            ef = e[fired]
-            state.grid[ef, ys[ef], xs[ef]] = state.rule_left[ef, r]
-
-
-def _check_goal(state: XLandState, actions: np.ndarray, rows: np.ndarray, ys: np.ndarray, xs: np.ndarray):
-    """Whether each world's goal holds after this step's action."""
-    success = np.zeros(len(rows), dtype=bool)
-    active = state.goal_trig[rows, actions]
-    if not active.any():
-        return success
-    cat, goal, grid = state.goal_cat, state.goal, state.grid
-    a_tile, b_tile = goal[:, 1:3], goal[:, 3:5]
-    m = active & (cat == _G_HOLD)
-    success[m] = _tiles_equal(state.pocket[m], a_tile[m])
-    m = active & (cat == _G_ON_TILE)
-    if m.any():
-        success[m] = _tiles_equal(grid[rows[m], state.agent_pos[m, 0], state.agent_pos[m, 1]], a_tile[m])
-    m = active & (cat == _G_AGENT)
-    if m.any():
-        e = np.flatnonzero(m)
-        nb = _neighbours(grid, e, state.agent_pos[e, 0], state.agent_pos[e, 1])[0]
-        success[e] = (state.goal_dirs_a[e] & _tiles_equal(nb, a_tile[e, None])).any(axis=1)
-    m = active & (cat == _G_TILE)
-    if m.any():
-        e = np.flatnonzero(m)
-        tile = grid[e, ys[e], xs[e]]
-        is_a = _tiles_equal(tile, a_tile[e])
-        is_b = _tiles_equal(tile, b_tile[e])
-        nb = _neighbours(grid, e, ys[e], xs[e])[0]
-        success[e] = (
-            (is_a[:, None] & state.goal_dirs_a[e] & _tiles_equal(nb, b_tile[e, None]))
-            | (is_b[:, None] & state.goal_dirs_b[e] & _tiles_equal(nb, a_tile[e, None]))
-        ).any(axis=1)
-    m = active & (cat == _G_TILE_POS)
-    if m.any():
-        height, width = grid.shape[1:3]
-        py, px = b_tile[m, 0].astype(np.int64), b_tile[m, 1].astype(np.int64)
-        inside = (py < height) & (px < width)
-        cell = grid[rows[m], np.minimum(py, height - 1), np.minimum(px, width - 1)]
-        success[m] = inside & _tiles_equal(cell, a_tile[m])
-    m = active & (cat == _G_AGENT_POS)
-    if m.any():
-        success[m] = (state.agent_pos[m, 0] == a_tile[m, 0]) & (state.agent_pos[m, 1] == a_tile[m, 1])
-    return success
+    cells = height * width
+    index, inside = _view_table(height, width, offsets)
+    key = state.agent_dir * cells + (state.agent_pos[:, 0] * width + state.agent_pos[:, 1])
+    at = index.take(key, axis=0)
+    at += (np.arange(n_env) * cells)[:, None]
+    view = _cell_codes(state.grid).take(at)
+    view *= inside.take(key, axis=0)
+    return view.view(np.uint8).reshape(n_env, *offsets[0].shape[1:], 2)
 
 
 def step(state: XLandState, actions: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -462,12 +332,285 @@ def step(state: XLandState, actions: np.ndarray, max_steps: int) -> tuple[np.nda
     (the caller validates them).
     """
     actions = np.asarray(actions, dtype=np.int64)
-    rows = np.arange(state.batch_size)
-    ys, xs = _apply_action(state, actions, rows)
-    _apply_rules(state, actions, rows, ys, xs)
+    world = _World(state)
+    _apply_action(state, world, actions)
+    _apply_rules(state, world, actions)
     state.step_num += 1
-    success = _check_goal(state, actions, rows, ys, xs)
-    progress = state.step_num.astype(np.float32) / np.float32(max_steps)
-    reward = np.where(success, np.float32(1.0) - np.float32(0.9) * progress, np.float32(0.0)).astype(np.float32)
+    success = _check_goal(state, world, actions)
+    reward = np.zeros(state.batch_size, dtype=np.float32)
+    won = _which(success)
+    if len(won):
+        progress = state.step_num[won].astype(np.float32) / np.float32(max_steps)
+        reward[won] = np.float32(1.0) - np.float32(0.9) * progress
     done = success | (state.step_num >= max_steps)
     return reward, done, success
+
+
+# --- implementation ----------------------------------------------------------------------------
+# A cell's ``(tile, colour)`` pair is read as one little-endian uint16 code ``tile | colour << 8``
+# through a view of the uint8 arrays, so that comparing and copying objects are single operations
+# and every table lookup by object is one gather.
+_CODE = np.dtype("<u2")
+_FLOOR_CODE = FLOOR | BLACK << 8
+_ALL_CODES = np.arange(1 << 16)
+_WALKABLE_CODE = _WALKABLE[_ALL_CODES & 0xFF]
+_PICKABLE_CODE = _PICKABLE[_ALL_CODES & 0xFF]
+_CAN_PUT_CODE = _CAN_PUT[_ALL_CODES & 0xFF]
+_AT_FRONT = np.array(_actions(PICK_UP, PUT_DOWN, TOGGLE))
+# new direction for ``action * 4 + direction``
+_TURNED = np.array([
+    [(d + 1) % 4 if a == TURN_RIGHT else (d + 3) % 4 if a == TURN_LEFT else d for d in range(4)]
+    for a in range(NUM_ACTIONS)
+]).reshape(-1)
+
+
+def _toggled_codes() -> np.ndarray:
+    """Each object code after a toggle without the matching key (locked doors stay locked)."""
+    codes = _ALL_CODES.astype(np.uint16)
+    kind = codes & 0xFF
+    colour = codes & 0xFF00
+    return np.where(kind == DOOR_CLOSED, colour | DOOR_OPEN, np.where(kind == DOOR_OPEN, colour | DOOR_CLOSED, codes))
+
+
+_TOGGLED = _toggled_codes()
+for _table in (_WALKABLE_CODE, _PICKABLE_CODE, _CAN_PUT_CODE, _AT_FRONT, _TURNED, _TOGGLED):
+    _table.setflags(write=False)
+
+
+def _pair_codes(array: np.ndarray, first: int) -> np.ndarray:
+    """Codes of the pairs ``array[..., first:first + 2]`` (a view: writes go to ``array``)."""
+    return array[..., first : first + 2].view(_CODE)[..., 0]
+
+
+def _which(mask: np.ndarray) -> np.ndarray:
+    """Indices where the 1-D ``mask`` holds (``np.flatnonzero`` without its wrappers)."""
+    return mask.nonzero()[0]
+
+
+def _dir_masks(flags: np.ndarray) -> np.ndarray:
+    """Per-direction flags ``(..., 4)`` bool as one uint32 per row, a nonzero byte per set flag."""
+    return np.ascontiguousarray(flags).view(np.uint32)[..., 0]
+
+
+def _cell_codes(grid: np.ndarray) -> np.ndarray:
+    """The ``(B * H * W,)`` codes of ``grid``, a view: writes go to the grid."""
+    if not grid.flags.c_contiguous or grid.dtype != np.uint8:
+        raise ValueError(f"state.grid must be a C-contiguous uint8 array, got {grid.dtype} with strides {grid.strides}")
+    return grid.view(_CODE).reshape(-1)
+
+
+@functools.lru_cache(maxsize=None)
+def _geometry(height: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flat-index tables of an ``H x W`` grid, ``p = row * W + col``.
+
+    ``front[d * H * W + p]``: the cell ahead of ``p`` facing ``d``, clamped to the grid;
+    ``neighbours[p]`` (4,): the cells up, right, down and left of ``p``, clamped; ``inside[p]``
+    (4,): 1 where that neighbour is on the map, else 0 (off the map reads as ``(EMPTY, EMPTY)``).
+    """
+    ys, xs = np.divmod(np.arange(height * width), width)
+    ny = ys[:, None] + _DY[None, :]
+    nx = xs[:, None] + _DX[None, :]
+    inside = (ny >= 0) & (ny < height) & (nx >= 0) & (nx < width)
+    neighbours = _clip(ny, height) * width + _clip(nx, width)
+    tables = (neighbours.T.reshape(-1), neighbours, inside.astype(np.uint16))
+    for table in tables:
+        table.setflags(write=False)
+    return tables
+
+
+_VIEW_TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _view_table(height: int, width: int, offsets: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(index, inside)`` of shape ``(4 * H * W, V * V)``: for ``d * H * W + p``, the clamped flat
+    cells of the view from ``p`` facing ``d``, and 1 where the cell is inside the grid."""
+    dy, dx = offsets
+    key = (height, width, dy.tobytes(), dx.tobytes(), dy.shape)
+    if key not in _VIEW_TABLES:
+        ys, xs = np.divmod(np.arange(height * width), width)
+        vy = ys[None, :, None] + dy.reshape(4, 1, -1)
+        vx = xs[None, :, None] + dx.reshape(4, 1, -1)
+        inside = (vy >= 0) & (vy < height) & (vx >= 0) & (vx < width)
+        index = (_clip(vy, height) * width + _clip(vx, width)).reshape(4 * height * width, -1)
+        tables = (index, inside.astype(np.uint16).reshape(index.shape))
+        for table in tables:
+            table.setflags(write=False)
+        _VIEW_TABLES[key] = tables
+    return _VIEW_TABLES[key]
+
+
+def _clip(index: np.ndarray, size: int) -> np.ndarray:
+    """``index`` clamped to ``[0, size)`` (cheaper than ``np.clip`` for small arrays)."""
+    return np.minimum(np.maximum(index, 0), size - 1)
+
+
+class _World:
+    """One step's flat view of a state: cell codes, row offsets, agent and changed cells."""
+
+    __slots__ = ("codes", "base", "pos", "changed", "neighbours", "inside", "front", "pocket")
+
+    def __init__(self, state: XLandState):
+        n_env, height, width, _ = state.grid.shape
+        cells = height * width
+        front, self.neighbours, self.inside = _geometry(height, width)
+        self.codes = _cell_codes(state.grid)
+        self.base = np.arange(n_env) * cells
+        self.pos = state.agent_pos[:, 0] * width + state.agent_pos[:, 1]
+        self.front = front[state.agent_dir * cells + self.pos]
+        self.pocket = _pair_codes(state.pocket, 0)
+        self.changed = self.pos
+
+    def near(self, envs, is_tile, a, b, dirs_a, dirs_b):
+        """Evaluate near-checks of worlds ``envs``: ``(kept, hits, anchors, flat anchors)``.
+
+        An agent check (``is_tile`` False) looks for ``a`` in directions ``dirs_a`` around the
+        agent. A tile check looks around the changed cell: for ``b`` in ``dirs_a`` if the cell holds
+        ``a``, for ``a`` in ``dirs_b`` if it holds ``b``. Direction sets are :func:`_dir_masks`.
+        ``kept`` indexes the checks that can match at all; the matching directions (a mask) and
+        the anchor cells (in the world and in the batch) are given for those only.
+        """
+        anchor = np.where(is_tile, self.changed[envs], self.pos[envs])
+        anchor_at = self.base[envs] + anchor
+        cell = self.codes[anchor_at]
+        side_a = ~is_tile | (cell == a)
+        side_b = is_tile & (cell == b)
+        kept = _which(side_a | side_b)
+        anchor, anchor_at = anchor[kept], anchor_at[kept]
+        found = self.codes[self.neighbours[anchor] + (anchor_at - anchor)[:, None]]
+        found *= self.inside[anchor]
+        want_a = np.where(is_tile[kept], b[kept], a[kept])
+        hits = _dir_masks(found == want_a[:, None]) & np.where(side_a[kept], dirs_a[kept], 0)
+        hits |= _dir_masks(found == a[kept, None]) & np.where(side_b[kept], dirs_b[kept], 0)
+        return kept, hits, anchor, anchor_at
+
+    def neighbour_cells(self, anchor: np.ndarray, anchor_at: np.ndarray, hits: np.ndarray):
+        """``(flat cells, index of the anchor)`` of the neighbours ``hits`` (direction masks)."""
+        row, direction = np.nonzero(hits.view(np.bool_).reshape(-1, 4))
+        return self.neighbours[anchor[row], direction] + (anchor_at[row] - anchor[row]), row
+
+
+def _apply_action(state: XLandState, world: _World, actions: np.ndarray) -> None:
+    """Apply ``actions`` in place; set the world's agent and changed cells."""
+    codes, pocket, front = world.codes, world.pocket, world.front
+    front_at = world.base + front
+    front_code = codes[front_at]
+    pocket_tile = state.pocket[:, 0]
+
+    pos = world.pos.copy()
+    envs = _which(actions == MOVE_FORWARD)
+    moved = envs[_WALKABLE_CODE[front_code[envs]]]
+    if len(moved):
+        pos[moved] = front[moved]
+        state.agent_pos[moved, 0], state.agent_pos[moved, 1] = np.divmod(front[moved], state.grid.shape[2])
+    state.agent_dir[:] = _TURNED[actions * 4 + state.agent_dir]
+
+    envs = _which(actions == PICK_UP)
+    picked = envs[_PICKABLE_CODE[front_code[envs]] & (pocket_tile[envs] == EMPTY)]
+    if len(picked):
+        pocket[picked] = front_code[picked]
+        codes[front_at[picked]] = _FLOOR_CODE
+    envs = _which(actions == PUT_DOWN)
+    put = envs[_CAN_PUT_CODE[front_code[envs]] & (pocket_tile[envs] != EMPTY)]
+    if len(put):
+        codes[front_at[put]] = pocket[put]
+        pocket[put] = 0
+    envs = _which(actions == TOGGLE)
+    if len(envs):
+        door = front_code[envs]
+        new = _TOGGLED[door]
+        colour = door & 0xFF00
+        unlock = ((door & 0xFF) == DOOR_LOCKED) & (pocket[envs] == (colour | KEY))
+        new[unlock] = colour[unlock] | DOOR_OPEN
+        codes[front_at[envs]] = new
+    world.pos = pos
+    world.changed = np.where(_AT_FRONT[actions], front, pos)
+
+
+def _apply_rules(state: XLandState, world: _World, actions: np.ndarray) -> None:
+    """Check every rule slot in order, in place.
+
+    All triggered ``(world, slot)`` pairs are evaluated at once on the current grid; in each
+    world only the first pair that fires is applied, since later slots must see what it wrote,
+    and that world's later pairs are evaluated again, until no pair is left. The slots before a
+    world's first firing one saw the grid they would see in sequential order, so the result is
+    the sequential one.
+    """
+    n_env, n_slots = state.rules.shape[:2]
+    stride = n_slots * NUM_ACTIONS
+    lookup = (np.arange(n_env) * stride + actions)[:, None] + np.arange(0, stride, NUM_ACTIONS)
+    pairs = _which(state.rule_trig.reshape(-1).take(lookup.reshape(-1)))  # env * n_slots + slot, ascending
+    rules = state.rules.reshape(-1, RULE_LEN)
+    cats, leftovers = state.rule_cat.reshape(-1), _pair_codes(state.rule_left.reshape(-1, 2), 0)
+    dirs_a, dirs_b = _dir_masks(state.rule_dirs_a).reshape(-1), _dir_masks(state.rule_dirs_b).reshape(-1)
+    codes, pocket = world.codes, world.pocket
+    while len(pairs):
+        envs = pairs // n_slots
+        rule = rules[pairs]
+        a, b, product = _pair_codes(rule, 1), _pair_codes(rule, 3), _pair_codes(rule, 5)
+        cat = cats[pairs]
+        fired = np.zeros(len(pairs), dtype=bool)
+        hold = _which(cat == _R_HOLD)
+        fired[hold] = pocket[envs[hold]] == a[hold]
+        near = _which(cat >= _R_AGENT)
+        kept, hits, anchor, anchor_at = world.near(
+            envs[near], cat[near] == _R_TILE, a[near], b[near], dirs_a[pairs[near]], dirs_b[pairs[near]]
+        )
+        near = near[kept]
+        fired[near] = hits != 0
+        firing = _which(fired)
+        if not len(firing):
+            return
+        first = np.ones(len(firing), dtype=bool)
+        np.not_equal(envs[firing[1:]], envs[firing[:-1]], out=first[1:])
+        first = firing[first]
+
+        hold = first[cat[first] == _R_HOLD]
+        pocket[envs[hold]] = product[hold]
+        row_of = np.empty(len(pairs), dtype=np.int64)
+        row_of[near] = np.arange(len(near))
+        rows = row_of[first[cat[first] >= _R_AGENT]]
+        cells, row = world.neighbour_cells(anchor[rows], anchor_at[rows], hits[rows])
+        codes[cells] = product[near[rows[row]]]
+        rows = rows[cat[near[rows]] == _R_TILE]
+        codes[anchor_at[rows]] = leftovers[pairs[near[rows]]]
+
+        last_done = np.full(n_env, n_env * n_slots)
+        last_done[envs[first]] = pairs[first]
+        pairs = pairs[pairs > last_done[envs]]
+
+
+def _check_goal(state: XLandState, world: _World, actions: np.ndarray) -> np.ndarray:
+    """Whether each world's goal holds after this step's action."""
+    n_env = len(actions)
+    success = np.zeros(n_env, dtype=bool)
+    envs = _which(state.goal_trig.reshape(-1).take(np.arange(n_env) * NUM_ACTIONS + actions))
+    if not len(envs):
+        return success
+    codes = world.codes
+    cat, goal = state.goal_cat[envs], state.goal[envs]
+    goal_a, goal_b = _pair_codes(goal, 1), _pair_codes(goal, 3)
+    present = np.bincount(cat, minlength=_G_AGENT_POS + 1)
+    if present[_G_HOLD]:
+        m = _which(cat == _G_HOLD)
+        success[envs[m]] = world.pocket[envs[m]] == goal_a[m]
+    if present[_G_ON_TILE]:
+        m = _which(cat == _G_ON_TILE)
+        success[envs[m]] = codes[world.base[envs[m]] + world.pos[envs[m]]] == goal_a[m]
+    if present[_G_AGENT] or present[_G_TILE]:
+        m = _which((cat == _G_AGENT) | (cat == _G_TILE))
+        e = envs[m]
+        dirs_a, dirs_b = _dir_masks(state.goal_dirs_a[e]), _dir_masks(state.goal_dirs_b[e])
+        kept, hits, _, _ = world.near(e, cat[m] == _G_TILE, goal_a[m], goal_b[m], dirs_a, dirs_b)
+        success[e[kept]] = hits != 0
+    if present[_G_TILE_POS]:
+        m = _which(cat == _G_TILE_POS)
+        height, width = state.grid.shape[1:3]
+        py, px = goal[m, 3].astype(np.int64), goal[m, 4].astype(np.int64)
+        inside = (py < height) & (px < width)
+        cell = codes[world.base[envs[m]] + np.minimum(py, height - 1) * width + np.minimum(px, width - 1)]
+        success[envs[m]] = inside & (cell == goal_a[m])
+    if present[_G_AGENT_POS]:
+        m = _which(cat == _G_AGENT_POS)
+        e = envs[m]
+        success[e] = (state.agent_pos[e, 0] == goal[m, 1]) & (state.agent_pos[e, 1] == goal[m, 2])
+    return success

@@ -5,7 +5,8 @@ exactly what gymnasium's ``SyncVectorEnv`` over ``N`` :class:`~cicrl_bench.xland
 gives with the same seeds (``reset(seed=s)`` seeds lifetime ``i`` with ``s + i``) and the same
 autoreset mode. The world step is one batched engine call; only worlds whose inner episode or
 lifetime ends this step are visited one by one, to draw their next layout and ruleset from their
-own generators.
+own generators. Every world's ruleset is kept as rows of padded engine tables, rewritten only
+when its ruleset changes, so that restarting a batch of episodes is a few array operations.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from gymnasium.vector.utils import batch_space, create_empty_array
 from ..lifetime import LifetimePlan, lifetime_streams
 from ..schedules import Schedule
 from . import engine
-from .constants import NUM_ACTIONS
+from .constants import GOAL_LEN, NUM_ACTIONS, RULE_LEN
 from .env import XLandEnv
 from .render import render_ansi, render_rgb
 from .world import XLandWorld
@@ -94,6 +95,7 @@ class XLandVectorEnv(VectorEnv):
         self._world_rngs: list[np.random.Generator | None] = [None] * n
         self._plans: list[LifetimePlan | None] = [None] * n
         self._rulesets: list[Any] = [None] * n
+        self._tables = _RulesetTables(n)
         self._state: engine.XLandState | None = None
         self._episode = np.zeros(n, dtype=np.int64)
         self._ep_step = np.zeros(n, dtype=np.int64)
@@ -268,21 +270,21 @@ class XLandVectorEnv(VectorEnv):
 
     def _start_episodes(self, index: np.ndarray) -> None:
         """Start the current inner episode of worlds ``index``: dynamics, switch flag, layout."""
-        rulesets, grids, keys, directions = [], [], [], []
-        for i in index:
+        height, width = self.layout.height, self.layout.width
+        grids = np.empty((len(index), height, width, 2), dtype=np.uint8)
+        keys = np.empty((len(index), height * width))
+        directions = np.empty(len(index), dtype=np.int64)
+        for j, i in enumerate(index.tolist()):
             ruleset, dyn_id = self._plans[i].dynamics(int(self._episode[i]))
             self._switch[i] = self._dyn_id[i] != -1 and dyn_id != self._dyn_id[i]
             self._dyn_id[i] = dyn_id
-            self._rulesets[i] = ruleset
-            grid, cell_keys, direction = engine.draw_episode(self.layout, self._world_rngs[i])
-            rulesets.append(ruleset)
-            grids.append(grid)
-            keys.append(cell_keys)
-            directions.append(direction)
+            if ruleset is not self._rulesets[i]:
+                self._rulesets[i] = ruleset
+                self._tables.put(i, ruleset)
+            grids[j], keys[j], directions[j] = engine.draw_episode(self.layout, self._world_rngs[i])
         self._ep_return[index] = 0.0
         self._ep_step[index] = 0
-        goals, rules, tiles, counts = engine.stack_rulesets(rulesets)
-        fresh = engine.reset(np.stack(grids), goals, rules, tiles, counts, np.stack(keys), np.array(directions))
+        fresh = engine.reset(grids, *self._tables.take(index), keys, directions)
         if self._state is None or len(index) == self.num_envs and np.array_equal(index, np.arange(self.num_envs)):
             self._state = fresh
         else:
@@ -342,3 +344,38 @@ class XLandVectorEnv(VectorEnv):
             values = end_values[key]
             info[key], info[f"_{key}"] = np.where(mask, values, 0).astype(values.dtype), mask.copy()
         return info, mask
+
+
+class _RulesetTables:
+    """Every world's ruleset as padded engine tables, rewritten only when its ruleset changes."""
+
+    def __init__(self, num_envs: int):
+        self.goals = np.zeros((num_envs, GOAL_LEN), dtype=np.uint8)
+        self.rules = np.zeros((num_envs, 1, RULE_LEN), dtype=np.uint8)
+        self.tiles = np.zeros((num_envs, 1, 2), dtype=np.uint8)
+        self.counts = np.zeros(num_envs, dtype=np.int64)
+
+    def put(self, i: int, ruleset: Any) -> None:
+        """Make world ``i``'s tables those of ``ruleset`` (widening the tables if it needs more)."""
+        goal, rules, tiles, counts = engine.stack_rulesets([ruleset])
+        if rules.shape[1] > self.rules.shape[1]:
+            self.rules = _widen(self.rules, rules.shape[1])
+        if tiles.shape[1] > self.tiles.shape[1]:
+            self.tiles = _widen(self.tiles, tiles.shape[1])
+        self.goals[i] = goal[0]
+        self.rules[i] = 0
+        self.rules[i, : rules.shape[1]] = rules[0]
+        self.tiles[i] = 0
+        self.tiles[i, : tiles.shape[1]] = tiles[0]
+        self.counts[i] = counts[0]
+
+    def take(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(goals, rules, tiles, tile counts)`` of worlds ``index``, as :func:`engine.reset` takes them."""
+        return self.goals[index], self.rules[index], self.tiles[index], self.counts[index]
+
+
+def _widen(table: np.ndarray, size: int) -> np.ndarray:
+    """``table`` with axis 1 zero-padded to ``size``."""
+    wider = np.zeros((table.shape[0], size, *table.shape[2:]), dtype=table.dtype)
+    wider[:, : table.shape[1]] = table
+    return wider
