@@ -97,9 +97,17 @@ def make_agent(spec: str, env_id: str, env_kwargs: dict[str, Any]) -> Any:
         return RandomAgent(_spaces(env_id, env_kwargs)[1])
     if spec == "oracle":
         try:
+            from .xland.env import XLandEnv
             from .xland.oracle import OracleAgent
         except ImportError as exc:
             raise CLIError(f"the oracle agent is unavailable: {exc}") from None
+        env = gym.make(env_id, **env_kwargs)
+        try:
+            is_xland = isinstance(env.unwrapped, XLandEnv)
+        finally:
+            env.close()
+        if not is_xland:
+            raise CLIError(f"--agent oracle reads XLand rulesets and cannot play {env_id!r}, which is not an XLand env")
         return OracleAgent()
     module_name, sep, attr = spec.partition(":")
     if not sep or not module_name or not attr:

@@ -84,6 +84,7 @@ def test_render_writes_an_animated_gif(tmp_path):
         (["evaluate", "--env", TINY_MODULE_ID, "--agent", "no_such_mod:f", "--lifetimes", "1", "--out", "x.json"], "cannot import"),
         (["evaluate", "--env", TINY_MODULE_ID, "--agent", "test_cli:missing", "--lifetimes", "1", "--out", "x.json"], "no attribute"),
         (["report", "missing.json"], "missing.json"),
+        (["evaluate", "--env", TINY_MODULE_ID, "--agent", "oracle", "--lifetimes", "1", "--out", "x.json"], "not an XLand env"),
     ],
 )
 def test_bad_arguments_fail_with_a_message(argv, message, capsys, tmp_path, monkeypatch):

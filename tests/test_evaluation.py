@@ -324,3 +324,29 @@ def test_native_vector_entry_point_gives_the_sync_result():
         for env in (native, spec.id)
     ]
     assert runs[0] == runs[1]
+
+
+def test_same_step_autoreset_keeps_every_lifetimes_last_episode():
+    # With same-step autoreset the ending step's info is the next lifetime's; the last episode
+    # must come from final_info, not be dropped.
+    kwargs = {"episodes": 3, "split": "test"}
+    agent = lambda: RandomAgent(spaces.Discrete(6))  # noqa: E731
+    next_step = evaluate(agent(), "CICRL/XLand-NS-v0", num_lifetimes=3, seed=2, env_kwargs=kwargs, num_envs=2, progress=False)
+    same_step = evaluate(
+        agent(), "CICRL/XLand-NS-v0", num_lifetimes=3, seed=2, num_envs=2, progress=False,
+        env_kwargs={**kwargs, "autoreset_mode": "SameStep"},
+    )
+    assert same_step.returns.shape == (3, 3)
+    assert same_step.records == next_step.records
+
+
+def _disabled_autoreset_vector(num_envs, **kwargs):
+    return gym.vector.SyncVectorEnv(
+        [lambda: TinyEnv(**kwargs) for _ in range(num_envs)], autoreset_mode=gym.vector.AutoresetMode.DISABLED
+    )
+
+
+def test_unsupported_autoreset_mode_is_an_error():
+    spec = gym.envs.registration.EnvSpec(id=TINY_ID, entry_point=TinyEnv, vector_entry_point=_disabled_autoreset_vector)
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        evaluate(RandomAgent(spaces.Discrete(3)), spec, num_lifetimes=2, seed=0, num_envs=2, progress=False)

@@ -113,6 +113,9 @@ class SB3Agent:
     not at inner-episode starts, so memory survives inner episodes as the benchmark intends.
     Feed-forward models ignore the state. The model's observation space must be the env's
     ``Dict`` (use ``MultiInputPolicy`` / ``MultiInputLstmPolicy``).
+
+    ``deterministic=False`` samples from torch's global generator, which this adapter does not
+    seed: such a run is reproducible only under the same ``torch.manual_seed`` and batching.
     """
 
     def __init__(self, model: Any, deterministic: bool = True, name: str | None = None):

@@ -4,7 +4,9 @@ Determinism: lifetime ``k`` (row ``k`` of every matrix) is always the lifetime t
 ``env.reset(seed=seed + k)`` starts, whatever ``num_envs``, ``shards`` or executor: lifetimes run in
 batches of consecutive indices, each batch with one vector-env reset seeded with its first
 lifetime's seed (gymnasium seeds slot ``i`` with ``seed + i``). Only the first lifetime of every slot
-is recorded; the lifetimes autoreset starts after it are stepped but ignored. The result is
+is recorded; the lifetimes autoreset starts after it are stepped but ignored. Both of gymnasium's
+autoreset modes are read correctly: with same-step autoreset a lifetime's last episode is taken from
+``info["final_info"]``. The result is
 therefore identical across batchings for any agent whose action in one slot depends only on that
 slot's history and seed (see :mod:`cicrl_bench.evaluation.agents`); a neural network run at
 different batch sizes can differ in its last floating-point bits, and so, rarely, in its actions.
@@ -22,6 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from .agents import agent_name
 from .result import EpisodeRecord, EvaluationResult
@@ -85,9 +88,37 @@ def _info_at(infos: Mapping[str, Any], key: str, i: int) -> Any:
     return infos[key][i]
 
 
+def _episode_record(infos: Mapping[str, Any], i: int, lifetime: int) -> EpisodeRecord:
+    return EpisodeRecord(
+        lifetime=lifetime,
+        episode=int(_info_at(infos, "episode_index", i)),
+        dynamics_id=int(_info_at(infos, "dynamics_id", i)),
+        switch=bool(_info_at(infos, "switch", i)),
+        episode_return=float(_info_at(infos, "episode_return", i)),
+        length=int(_info_at(infos, "episode_length", i)),
+        success=bool(_info_at(infos, "episode_success", i)),
+    )
+
+
+def _same_step(envs) -> bool:
+    """Whether ``envs`` autoresets in the ending step (else on the next one); other modes raise."""
+    raw = (getattr(envs, "metadata", None) or {}).get("autoreset_mode", AutoresetMode.NEXT_STEP)
+    try:
+        mode = AutoresetMode(raw)
+    except ValueError:
+        mode = None
+    if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        raise ValueError(
+            f"the vector env's autoreset_mode is {raw!r}; evaluate needs "
+            f"{AutoresetMode.NEXT_STEP.value!r} or {AutoresetMode.SAME_STEP.value!r}"
+        )
+    return mode == AutoresetMode.SAME_STEP
+
+
 def _run_batch(agent, envs, first_lifetime: int, first_seed: int, progress) -> list[EpisodeRecord]:
     n = envs.num_envs
     seeds = [first_seed + i for i in range(n)]
+    same_step = _same_step(envs)
     obs, _ = envs.reset(seed=first_seed)
     if callable(getattr(agent, "reset", None)):
         agent.reset(n, seeds)
@@ -102,20 +133,18 @@ def _run_batch(agent, envs, first_lifetime: int, first_seed: int, progress) -> l
                 f"lifetime {first_lifetime + i} was truncated; lifetime envs never truncate "
                 "(was the id registered with max_episode_steps or wrapped in a TimeLimit?)"
             )
-        done = np.asarray(infos.get("episode_done", np.zeros(n, dtype=bool)), dtype=bool)
-        for i in np.flatnonzero(done & alive):
-            records.append(
-                EpisodeRecord(
-                    lifetime=first_lifetime + int(i),
-                    episode=int(_info_at(infos, "episode_index", i)),
-                    dynamics_id=int(_info_at(infos, "dynamics_id", i)),
-                    switch=bool(_info_at(infos, "switch", i)),
-                    episode_return=float(_info_at(infos, "episode_return", i)),
-                    length=int(_info_at(infos, "episode_length", i)),
-                    success=bool(_info_at(infos, "episode_success", i)),
-                )
-            )
         ended = terminated & alive
+        done = np.asarray(infos.get("episode_done", np.zeros(n, dtype=bool)), dtype=bool)
+        if same_step:
+            # The ending step's own info already belongs to the next lifetime.
+            for i in np.flatnonzero(done & alive & ~ended):
+                records.append(_episode_record(infos, i, first_lifetime + int(i)))
+            final = infos.get("final_info", {})
+            for i in np.flatnonzero(ended):
+                records.append(_episode_record(final, i, first_lifetime + int(i)))
+        else:
+            for i in np.flatnonzero(done & alive):
+                records.append(_episode_record(infos, i, first_lifetime + int(i)))
         if ended.any():
             alive &= ~terminated
             if progress is not None:
