@@ -2,6 +2,7 @@
 
 import copy
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,45 @@ def test_nan_and_infinity_are_rejected(tmp_path):
         lv.loads(json.dumps(data), source="y.json")
 
 
+def test_integers_too_large_for_a_float_are_rejected():
+    data = example_dict()
+    data["bodies"][0]["position"] = [10**400, 0.95]
+    with pytest.raises(lv.LevelError, match=r"^z\.json: bodies\[0\]\.position\[0\]: must be finite, got an integer"):
+        lv.loads(json.dumps(data), source="z.json")
+    data = example_dict()
+    data["solution"] = {"controller": "constant", "params": {"action": [0] * 6, "gain": -(10**400)}}
+    with pytest.raises(lv.LevelError, match=r"^z\.json: solution\.params\.gain: must be finite"):
+        lv.loads(json.dumps(data), source="z.json")
+
+
+@pytest.mark.parametrize("old, new, field", [
+    ('"size": "M"', '"size": "M", "size": "L"', "size"),
+    ('"id": "chassis"', '"id": "chassis", "id": "other"', "bodies[0].id"),
+    ('"motor": {"slot": 0,', '"motor": {"slot": 0, "slot": 3,', "joints[0].motor.slot"),
+    ('{"actions": [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]], "repeat": 256}',
+     '{"controller": "constant", "params": {"action": [0, 0, 0, 0, 0, 0], "action": [1, 0, 0, 0, 0, 0]}}',
+     "solution.params.action"),
+], ids=["top", "body", "motor", "params"])
+def test_repeated_keys_are_rejected_with_their_path(old, new, field):
+    text = EXAMPLE.read_text()
+    assert old in text
+    with pytest.raises(lv.LevelError, match=rf"^k\.json: {re.escape(field)}: duplicate key"):
+        lv.loads(text.replace(old, new, 1), source="k.json")
+
+
+def test_solution_controller_is_checked_at_load(tmp_path):
+    data = example_dict()
+    data["solution"] = {"controller": "no_such_controller"}
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(lv.LevelError, match=rf"^{re.escape(str(path))}: solution\.controller: unknown controller"):
+        lv.load(path)
+    data["solution"] = {"controller": "cycle", "params": {"actions": [[0, 0, 0, 0, 0, 0]], "hold": 0}}
+    path.write_text(json.dumps(data))
+    with pytest.raises(lv.LevelError, match=rf"^{re.escape(str(path))}: solution\.params\.hold: must be an int"):
+        lv.load(path)
+
+
 def test_green_and_blue_may_not_be_joined():
     data = example_dict()
     data["joints"][0]["b"] = "goal"
@@ -143,6 +183,28 @@ def test_generated_levels_validate_and_round_trip(size, tmp_path):
         assert level.joints or level.thrusters  # always something to control
         lv.save(level, tmp_path / f"{size}{k}.json")
         assert lv.load(tmp_path / f"{size}{k}.json") == level
+
+
+def test_generator_is_deterministic():
+    for size in ("S", "M", "L"):
+        assert generate_level(np.random.default_rng(11), size) == generate_level(np.random.default_rng(11), size)
+    assert generate_level(np.random.default_rng(11)) != generate_level(np.random.default_rng(12))
+
+
+# seeds whose first accepted level under a 120-step do-nothing check is solved by doing nothing later
+@pytest.mark.parametrize("seed, size", [(147, "L"), (164, "S"), (164, "M")])
+def test_generated_levels_are_not_solved_by_doing_nothing_and_do_not_interpenetrate(seed, size):
+    from cicrl_bench.kinetix.generator import interpenetrating_pairs
+    from cicrl_bench.kinetix.physics import PhysicsProfile
+    from cicrl_bench.kinetix.simulator import Simulation
+
+    level = generate_level(np.random.default_rng(seed), size)
+    sim = Simulation(level, PhysicsProfile(level.physics))
+    assert interpenetrating_pairs(sim) == []
+    done = success = False
+    while not done:
+        _, done, success, _ = sim.step(np.zeros(6))
+    assert not success
 
 
 def test_schema_agrees_with_the_loader():

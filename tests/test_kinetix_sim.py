@@ -197,3 +197,33 @@ def test_physics_changes_the_motion():
         low.step(ZERO)
         high.step(ZERO)
     assert high.bodies[0].position.y < low.bodies[0].position.y - 0.2
+
+
+def test_symbolic_space_covers_a_pivot_far_from_its_body_at_the_position_bound():
+    from cicrl_bench.kinetix.render import BODY_FEATURES, MAX_BODIES, SymbolicFeatures, symbolic_space
+    from cicrl_bench.kinetix.simulator import POSITION_BOUNDS
+
+    small = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
+    data = {"format": lv.FORMAT, "version": 1, "name": "t", "description": "test", "size": "S", "walls": [],
+            "bodies": [{"id": "a", "shape": "polygon", "vertices": small, "position": [5, 5], "role": "green"},
+                       {"id": "b", "shape": "polygon", "vertices": small, "position": [4.8, 4.8]},
+                       {"id": "goal", "shape": "circle", "radius": 0.2, "position": [2.5, 2.5], "fixed": True,
+                        "role": "blue"}],
+            "joints": [{"type": "revolute", "a": "a", "b": "b", "anchor": [-1, -1]}]}  # 6√2 m from a
+    level = lv.loads(json.dumps(data), source="test")
+    sim = Simulation(level, ph.PhysicsProfile(ph.GlobalPhysics(gravity=0.0)))
+    features = SymbolicFeatures(sim)
+    # carry the jointed pair, rigidly, to the lower position bound with the pivot pointing further out
+    a, b = sim.bodies[0], sim.bodies[1]
+    turn = -math.pi / 4
+    origin = (POSITION_BOUNDS[0] + 0.5, 2.5)
+    for body in (a, b):
+        dx, dy = body.position.x - 5.0, body.position.y - 5.0
+        body.position = (origin[0] + dx * math.cos(turn) - dy * math.sin(turn),
+                         origin[1] + dx * math.sin(turn) + dy * math.cos(turn))
+        body.angle += turn
+    reward, done, success, extra = sim.step(ZERO)
+    assert extra == {} and not done
+    obs = features.features()
+    assert obs[MAX_BODIES * BODY_FEATURES + 1] < POSITION_BOUNDS[0] - 5 * math.sqrt(2)  # the pivot
+    assert symbolic_space().contains(obs)

@@ -14,7 +14,7 @@ A level is grown shape by shape, up to its size class's caps (:data:`~cicrl_benc
 Every shape tries up to 10 random placements and takes the first that overlaps nothing it is
 not jointed to. A finished level is rejected and regrown when it fails validation, when any
 two shapes that may collide start interpenetrating, or when doing nothing solves it within
-``noop_steps`` agent steps (default 120 = 4 s) under the level's default physics.
+``noop_steps`` agent steps (default: a whole 256-step episode) under the level's default physics.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import numpy as np
 import pymunk
 
 from cicrl_bench.kinetix.level import (
+    EPISODE_STEPS,
     FLOOR_TOP,
     NUM_MOTOR_SLOTS,
     NUM_THRUSTER_SLOTS,
@@ -242,7 +243,7 @@ def interpenetrating_pairs(sim: Simulation) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
-def generate_level(rng: np.random.Generator, size: str = "M", *, noop_steps: int = 120,
+def generate_level(rng: np.random.Generator, size: str = "M", *, noop_steps: int = EPISODE_STEPS,
                    max_attempts: int = 100) -> Level:
     """A random valid level of size class ``size`` that doing nothing does not solve."""
     if size not in SIZE_CAPS:

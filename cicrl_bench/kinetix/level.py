@@ -85,8 +85,11 @@ be joined (they could never touch)::
   step (motors in [-1, 1], thrusters in [0, 1]); each entry is held for ``repeat`` (>= 1,
   default 1) steps; zeros after the list ends; at most 256 steps in total.
 * ``{"controller": "name", "params": {...}}``: a scripted controller registered in
-  :mod:`cicrl_bench.kinetix.simulator` (``params`` optional, default ``{}``; checked by the
-  controller).
+  :mod:`cicrl_bench.kinetix.simulator` (``params`` optional, default ``{}``). Loading checks
+  that the controller is registered (register your own before loading a level that names it)
+  and lets it check ``params``.
+
+No JSON object may repeat a key, and every number must be finite as a float.
 
 Errors are :class:`LevelError` (a ``ValueError``) and read ``"<file>: <field path>: <problem>"``,
 e.g. ``levels/kinetix/car.json: bodies[3].friction: must be >= 0, got -1``.
@@ -243,6 +246,7 @@ class _Checker:
     def obj(self, value, path, required, optional=()):
         if not isinstance(value, dict):
             self.fail(path, f"must be an object, got {_kind(value)}")
+        self.unique_keys(value, path)
         for key in value:
             if key not in required and key not in optional:
                 allowed = ", ".join(sorted((*required, *optional)))
@@ -252,11 +256,20 @@ class _Checker:
                 self.fail(_join(path, key), "missing required field")
         return value
 
+    def unique_keys(self, value, path):
+        duplicates = getattr(value, "duplicates", ())
+        if duplicates:
+            self.fail(_join(path, duplicates[0]), "duplicate key (JSON objects may not repeat a key)")
+
+    def finite(self, value, path):
+        if not _finite(value):
+            self.fail(path, f"must be finite, got {value!r}" if isinstance(value, float) else
+                      f"must be finite, got {_kind(value)}")
+
     def number(self, value, path, *, lo=None, hi=None, lo_open=False, nonzero=False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(path, f"must be a number, got {_kind(value)}")
-        if not math.isfinite(value):
-            self.fail(path, f"must be finite, got {value!r}")
+        self.finite(value, path)
         if lo is not None and (value <= lo if lo_open else value < lo):
             self.fail(path, f"must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
         if hi is not None and value > hi:
@@ -304,11 +317,39 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
+class _JSONObject(dict):
+    """A parsed JSON object that remembers the keys the text repeated (``json`` keeps the last silently)."""
+
+    def __init__(self, pairs):
+        super().__init__(pairs)
+        keys = [k for k, _ in pairs]
+        self.duplicates = [k for i, k in enumerate(keys) if k in keys[:i]]
+
+
+def _plain(value):
+    """``value`` with every parsed JSON object turned back into a plain ``dict``."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _finite(value: int | float) -> bool:
+    """Whether a JSON number is finite as a float (an integer literal may be too large for one)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _kind(value) -> str:
     if value is None:
         return "null"
     if isinstance(value, bool):
         return f"boolean {value}"
+    if isinstance(value, int) and not _finite(value):
+        return f"an integer of {len(str(abs(value)))} digits"
     if isinstance(value, (int, float)):
         return f"number {value!r}"
     if isinstance(value, str):
@@ -497,18 +538,29 @@ def _parse_solution(c: _Checker, value, path) -> Solution:
     if not isinstance(params, dict):
         c.fail(f"{path}.params", f"must be an object, got {_kind(params)}")
     _check_json_numbers(c, params, f"{path}.params")
-    return Solution(controller=name, params=params)
+    # The registry lives with the simulator, which imports this module; by the time a level
+    # is parsed the package has imported both (and registered the shipped controllers).
+    from cicrl_bench.kinetix.simulator import CONTROLLERS
+
+    if name not in CONTROLLERS:
+        c.fail(f"{path}.controller", f"unknown controller {name!r} (known: {', '.join(sorted(CONTROLLERS))})")
+    try:
+        CONTROLLERS[name](params)
+    except ValueError as e:  # controllers name the bad parameter as solution.params.<key>
+        c.fail("", str(e))
+    return Solution(controller=name, params=_plain(params))
 
 
 def _check_json_numbers(c: _Checker, value, path):
     if isinstance(value, dict):
+        c.unique_keys(value, path)
         for k, v in value.items():
             _check_json_numbers(c, v, _join(path, k))
     elif isinstance(value, list):
         for i, v in enumerate(value):
             _check_json_numbers(c, v, f"{path}[{i}]")
-    elif isinstance(value, float) and not math.isfinite(value):
-        c.fail(path, f"must be finite, got {value!r}")
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        c.finite(value, path)
 
 
 def joint_components(n: int, pairs) -> list[int]:
@@ -581,7 +633,7 @@ def _from_dict(data, source: str) -> Level:
 def loads(text: str, source: str = "<string>") -> Level:
     """Parse and validate level JSON ``text``; errors name ``source`` and the field."""
     try:
-        data = json.loads(text)
+        data = json.loads(text, object_pairs_hook=_JSONObject)
     except json.JSONDecodeError as e:
         raise LevelError(f"{source}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
     return _from_dict(data, source)

@@ -170,15 +170,18 @@ class PixelRenderer:
 
 def _bounds() -> tuple[np.ndarray, np.ndarray]:
     lo_pos, hi_pos = POSITION_BOUNDS
-    reach = 5.0 * math.sqrt(2.0)  # farthest a pivot or thruster can sit from its body's origin
+    # farthest a thruster (body-frame coordinates within ±5 m) or a joint pivot (a world point in
+    # [-1, 6]² at the start, from body a's origin in [0, 5]²) can sit from its body's origin
+    thruster_reach = 5.0 * math.sqrt(2.0)
+    pivot_reach = (WORLD_SIZE + 1.0) * math.sqrt(2.0)
     body_lo = [0, lo_pos, lo_pos, -1, -1, -VELOCITY_BOUND, -VELOCITY_BOUND, -ANGULAR_VELOCITY_BOUND, 0, 0, 0]
     body_hi = [1, hi_pos, hi_pos, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, ANGULAR_VELOCITY_BOUND, 1, WORLD_SIZE / 2, 1]
     body_lo += [-5.0] * (2 * MAX_VERTICES) + [0] * 11
     body_hi += [5.0] * (2 * MAX_VERTICES) + [1] * 11
-    joint_lo = [0, lo_pos - reach, lo_pos - reach, 0, 0, 0, 0, 0, 0, -1, 0, -1, -1, 0, 0]
-    joint_hi = [1, hi_pos + reach, hi_pos + reach, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
-    thr_lo = [0, lo_pos - reach, lo_pos - reach, -1, -1, 0, 0, 0]
-    thr_hi = [1, hi_pos + reach, hi_pos + reach, 1, 1, 1, 1, 1]
+    joint_lo = [0, lo_pos - pivot_reach, lo_pos - pivot_reach, 0, 0, 0, 0, 0, 0, -1, 0, -1, -1, 0, 0]
+    joint_hi = [1, hi_pos + pivot_reach, hi_pos + pivot_reach, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    thr_lo = [0, lo_pos - thruster_reach, lo_pos - thruster_reach, -1, -1, 0, 0, 0]
+    thr_hi = [1, hi_pos + thruster_reach, hi_pos + thruster_reach, 1, 1, 1, 1, 1]
     low = np.array(body_lo * MAX_BODIES + joint_lo * MAX_JOINTS + thr_lo * MAX_THRUSTERS, dtype=np.float32)
     high = np.array(body_hi * MAX_BODIES + joint_hi * MAX_JOINTS + thr_hi * MAX_THRUSTERS, dtype=np.float32)
     return low, high
