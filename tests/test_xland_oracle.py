@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cicrl_bench.xland import constants as C
+from cicrl_bench.xland import engine
 from cicrl_bench.xland.generator import sample_ruleset
+from cicrl_bench.xland.layouts import get_layout
 from cicrl_bench.xland.oracle import OracleAgent, XLandOracle, abstract_state
 from cicrl_bench.xland.ruleset import Ruleset
+from cicrl_bench.xland.scalar import ScalarWorld
 from cicrl_bench.xland.world import XLandWorld
 
 
@@ -44,6 +48,46 @@ def test_oracle_success_rate_on_generated_rulesets():
         wins = [_play(world, sample_ruleset(rng, preset), rng)[0] for _ in range(40)]
         rates[preset] = np.mean(wins)
         assert rates[preset] >= floor, rates
+
+
+@pytest.mark.parametrize("layout", ["R2", "R9"])
+def test_oracle_opens_doors_to_reach_other_rooms(layout):
+    world = XLandWorld(preset="trivial", layout=layout)
+    rng = np.random.default_rng(3)
+    wins = [_play(world, sample_ruleset(rng, "trivial"), rng)[0] for _ in range(10)]
+    assert np.mean(wins) >= 0.7
+
+
+class _HandBuiltWorld:
+    """A ScalarWorld with the accessors the oracle reads (its ruleset among them)."""
+
+    def __init__(self, ruleset: Ruleset, state):
+        self.ruleset = ruleset
+        self.scalar = ScalarWorld(*state.grid.shape[1:3], view_size=5, max_steps=100)
+        self.scalar.load(state)
+
+    def __getattr__(self, name):
+        return getattr(self.scalar, name)
+
+
+def test_oracle_opens_a_locked_door_with_its_key():
+    # two rooms split by a locked yellow door; the agent (left) holds the yellow key and must go
+    # next to the red ball (right)
+    rs = Ruleset(goal=(C.GOAL_AGENT_NEAR, C.BALL, C.RED, 0, 0), rules=(), init_tiles=((C.BALL, C.RED),))
+    grid = get_layout("R2").generate(np.random.default_rng(0))
+    grid[grid[..., 0] == C.DOOR_CLOSED] = (C.DOOR_LOCKED, C.YELLOW)
+    keys = np.ones((1, grid.shape[0] * grid.shape[1]))
+    keys[0, 4 * 9 + 7], keys[0, 4 * 9 + 1] = 0.0, 0.5  # the ball at (4, 7), then the agent at (4, 1)
+    goals, rules, tiles, counts = engine.stack_rulesets([rs])
+    state = engine.reset(grid[None], goals, rules, tiles, counts, keys, np.array([C.UP]))
+    state.pocket[0] = (C.KEY, C.YELLOW)
+    world = _HandBuiltWorld(rs, state)
+    oracle = XLandOracle()
+    for _ in range(100):
+        _, done, success = world.step(oracle.act_world(world))
+        if done:
+            break
+    assert success and (world.grid[..., 0] == C.DOOR_OPEN).sum() == 1
 
 
 def test_oracle_is_deterministic():

@@ -77,6 +77,22 @@ def test_cosmetic_params_recolour_one_base_per_lifetime():
     assert world.make_dynamics({"cosmetic": 0}, rng) != base
 
 
+def test_cosmetic_recolourings_in_train_never_serve_a_test_ruleset(monkeypatch):
+    # make the recolouring the first permutation would give a "test" ruleset: it must be redrawn
+    from cicrl_bench.xland import world as world_module
+    from cicrl_bench.xland.ruleset import random_color_permutation
+    from cicrl_bench.xland.splits import test_uids
+
+    world = XLandWorld(preset="small")
+    world.begin_lifetime(np.random.default_rng(5))
+    base = world.make_dynamics({"cosmetic": 0}, np.random.default_rng(0))
+    would_be = base.recolor(random_color_permutation(np.random.default_rng(6)))
+    monkeypatch.setattr(world_module, "test_uids", lambda: test_uids() | {would_be.uid})
+    served = world.make_dynamics({"cosmetic": 1}, np.random.default_rng(6))
+    assert served.uid != would_be.uid and served.uid not in test_uids()
+    assert served.goal[0] == base.goal[0]
+
+
 @pytest.mark.parametrize(
     ("params", "name"),
     [({"speed": 1}, "speed"), ({"depth": 4}, "depth"), ({"depth": True}, "depth"), ({"cosmetic": -1}, "cosmetic"),

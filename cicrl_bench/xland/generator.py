@@ -3,8 +3,10 @@
 A goal is sampled first; its objects become the chain's open slots. For ``depth`` levels every
 open slot is either pruned (with ``prune_prob``: the object is simply placed in the world) or
 gets a production rule whose inputs become the next level's slots; the last level's inputs are
-placed in the world. Objects of the main chain are all distinct. Then ``num_distractor_objects``
-unrelated objects are placed, and up to ``num_distractor_rules`` distractor rules are added
+placed in the world. Each rule's inputs are new to the chain (the two inputs of a tile-near
+rule, like the two objects of a tile-near goal, may be the same object, as in XLand-MiniGrid).
+Then ``num_distractor_objects`` unrelated objects are placed, and up to
+``num_distractor_rules`` distractor rules are added
 (their inputs are placed too; they may consume objects the chain needs, making dead ends, and
 their products are never chain objects). Every returned ruleset is proved solvable by
 :mod:`cicrl_bench.xland.planner`; unsolvable draws are rejected and redrawn.

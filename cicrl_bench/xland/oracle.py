@@ -4,7 +4,8 @@
 the real grid: for each plan step it picks cells that realise the step's local configuration
 (the object approached from the right side, a put cell with the right neighbours and nothing
 else around), navigates there by breadth-first search over (cell, direction) that avoids
-stepping next to other objects (which could fire rules), and then touches / picks up / puts
+stepping next to other objects (which could fire rules) and opens the doors on its way
+(closed ones, and locked ones while it holds their key), and then touches / picks up / puts
 down. Whenever the world's abstract state is not the one the plan expects (an accidental rule
 firing, a new episode, a changed ruleset) it re-plans from the current state.
 
@@ -42,14 +43,18 @@ def abstract_state(grid: np.ndarray, pocket: tuple[int, int]) -> AbstractState:
 
 
 class _Map:
-    """Per-step queries on the grid: objects, free cells, neighbourhoods."""
+    """Per-step queries on the grid: objects, free cells, neighbourhoods, doors to open."""
 
-    def __init__(self, grid: np.ndarray):
+    def __init__(self, grid: np.ndarray, pocket: tuple[int, int]):
         self.grid = grid
         self.h, self.w = grid.shape[:2]
         self.obj = _OBJECT[grid[..., 0]]
         self.walk = _WALKABLE[grid[..., 0]]
         self.free = grid[..., 0] == C.FLOOR
+        # doors a toggle opens: closed ones, and locked ones of the colour of a held key
+        self.opens = grid[..., 0] == C.DOOR_CLOSED
+        if pocket[0] == C.KEY:
+            self.opens |= (grid[..., 0] == C.DOOR_LOCKED) & (grid[..., 1] == pocket[1])
 
     def inside(self, y: int, x: int) -> bool:
         return 0 <= y < self.h and 0 <= x < self.w
@@ -77,35 +82,40 @@ def _navigate(m: _Map, start: tuple[int, int, int], goals: dict, strict: bool) -
     """Shortest action list from pose ``start`` to a transition in ``goals``.
 
     ``goals`` maps a pose to the action that completes the step there (``None``: being in the
-    pose is enough). With ``strict``, no forward move may end next to an object on the way.
+    pose is enough). A door that a toggle opens is passed by toggling, then moving forward (no
+    rule fires on a toggle, and an opened door stays open). With ``strict``, no forward move may
+    end next to an object on the way.
     """
     if start in goals and goals[start] is None:
         return []
-    parent = {start: None}
+
+    def path_to(pose, last: tuple[int, ...]) -> list[int]:
+        out = list(last[::-1])
+        while parent[pose] is not None:
+            pose, acts = parent[pose]
+            out.extend(acts[::-1])
+        return out[::-1]
+
+    parent: dict = {start: None}
     queue = deque([start])
     while queue:
         pose = queue.popleft()
         final = goals.get(pose, -1)
         if final is not None and final != -1:
-            out = [final]
-            while parent[pose] is not None:
-                pose, act = parent[pose]
-                out.append(act)
-            return out[::-1]
+            return path_to(pose, (final,))
         y, x, d = pose
-        nexts = [((y, x, (d + 1) % 4), C.TURN_RIGHT), ((y, x, (d + 3) % 4), C.TURN_LEFT)]
+        nexts = [((y, x, (d + 1) % 4), (C.TURN_RIGHT,)), ((y, x, (d + 3) % 4), (C.TURN_LEFT,))]
         ny, nx = y + _DY[d], x + _DX[d]
-        if m.inside(ny, nx) and m.walk[ny, nx] and not (strict and m.objects_near(ny, nx)):
-            nexts.append(((ny, nx, d), C.MOVE_FORWARD))
-        for nxt, act in nexts:
+        if m.inside(ny, nx) and not (strict and m.objects_near(ny, nx)):
+            if m.walk[ny, nx]:
+                nexts.append(((ny, nx, d), (C.MOVE_FORWARD,)))
+            elif m.opens[ny, nx]:
+                nexts.append(((ny, nx, d), (C.TOGGLE, C.MOVE_FORWARD)))
+        for nxt, acts in nexts:
             if nxt not in parent:
-                parent[nxt] = (pose, act)
+                parent[nxt] = (pose, acts)
                 if goals.get(nxt, -1) is None:
-                    out = [act]
-                    while parent[pose] is not None:
-                        pose, prev = parent[pose]
-                        out.append(prev)
-                    return out[::-1]
+                    return path_to(nxt, ())
                 queue.append(nxt)
     return None
 
@@ -199,7 +209,7 @@ class XLandOracle:
             if self._steps is None:
                 return IDLE_ACTION
         step = self._steps[self._index]
-        m = _Map(grid)
+        m = _Map(grid, world.pocket)
         for option in variants(self._ruleset, state, step):
             queue, tail = _actions_for(m, world, option)
             if queue:
@@ -219,7 +229,7 @@ class XLandOracle:
 
     def _detour(self, grid: np.ndarray, world, state: AbstractState) -> int:
         """Put down what is held, pick up the object to relocate, put it in the open, re-plan."""
-        m = _Map(grid)
+        m = _Map(grid, world.pocket)
         if state.pocket is None and self._relocate is not None and self._relocate in state.floor:
             step = Step(PICK, self._relocate, 0, None, state, False)
             self._relocate = (0, 0)  # picked next; then only the put-down remains

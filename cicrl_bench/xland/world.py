@@ -46,7 +46,8 @@ class XLandWorld(Domain):
 
     Dynamics parameters (from the schedule): ``{}`` a new ruleset; ``{"depth": d}`` a new ruleset
     of depth ``d`` (preset ``PRESET_BY_DEPTH[d]``); ``{"cosmetic": k}`` the lifetime's base
-    ruleset recoloured by a random colour permutation (``k == 0``: the base itself).
+    ruleset recoloured by a random colour permutation (``k == 0``: the base itself); in the train
+    split a recolouring that is a test ruleset is redrawn.
     """
 
     def __init__(
@@ -126,7 +127,13 @@ class XLandWorld(Domain):
             self._base = self._new_ruleset(self.preset, np.random.default_rng(self._base_seed))
         if k == 0:
             return self._base
-        return self._base.recolor(random_color_permutation(rng))
+        recoloured = self._base.recolor(random_color_permutation(rng))
+        if self.pool is None and self.split == "train":
+            # a recolouring of a training ruleset may be a test ruleset: never serve it
+            held_out = test_uids()
+            while recoloured.uid in held_out:
+                recoloured = self._base.recolor(random_color_permutation(rng))
+        return recoloured
 
     def dynamics_id(self, dynamics: Ruleset) -> int:
         return dynamics.uid
