@@ -54,7 +54,10 @@ class Domain(abc.ABC):
 
     @abc.abstractmethod
     def dynamics_id(self, dynamics: Any) -> int:
-        """A non-negative int naming ``dynamics``, equal for equal dynamics in any process."""
+        """A non-negative int below ``2**63`` naming ``dynamics``, equal for equal dynamics in any process.
+
+        (Result matrices and vector envs store ids as int64.)
+        """
 
     @abc.abstractmethod
     def reset_world(self, dynamics: Any, rng: np.random.Generator) -> Any:

@@ -33,7 +33,7 @@ def test_lifetime_is_episodes_inner_episodes_with_infos():
     ends = [s for s in steps[1:] if s[3]["episode_done"]]
     assert [s[3]["episode_index"] for s in ends] == list(range(7))
     assert steps[-1][2] and not any(s[2] for s in steps[:-1])
-    for obs, reward, _, info in steps[1:]:
+    for _obs, reward, _, info in steps[1:]:
         assert {"episode_index", "episode_step", "dynamics_id", "switch", "episode_done"} <= set(info)
         if info["episode_done"]:
             assert info["episode_length"] == info["episode_step"]
@@ -68,7 +68,7 @@ def test_switch_flag_marks_whole_first_episode_after_change_and_never_episode_ze
     for seed in range(5):
         steps = run_lifetime(env, seed)
         by_episode = {}
-        for obs, _, _, info in steps:
+        for _obs, _, _, info in steps:
             by_episode.setdefault(info["episode_index"], set()).add((info["dynamics_id"], info["switch"]))
         ids = []
         for j in range(30):
@@ -76,7 +76,7 @@ def test_switch_flag_marks_whole_first_episode_after_change_and_never_episode_ze
             assert switch == (j > 0 and dyn != ids[-1])
             ids.append(dyn)
         # the observation flag agrees with the info (obs of step t belongs to the next step's episode)
-        for (obs, _, _, info), (_, _, _, next_info) in zip(steps[:-1], steps[1:]):
+        for (obs, _, _, _info), (_, _, _, next_info) in zip(steps[:-1], steps[1:]):
             assert obs["switch"] == int(next_info["switch"])
 
 

@@ -101,7 +101,7 @@ class PixelRenderer:
         draw = ImageDraw.Draw(base)
         draw.rectangle([0, (WORLD_SIZE - FLOOR_TOP) * self.scale, image_size, image_size], fill=FLOOR)
         self._moving = []
-        for offset, body, spec in zip(sim.state_offset, sim.bodies, level.bodies):
+        for offset, spec in zip(sim.state_offset, level.bodies):
             colour = ROLE_COLOURS[spec.role][1 if spec.fixed else 0]
             local = None if spec.shape == "circle" else [(float(x), float(y)) for x, y in spec.vertices]
             item = (offset, local, None if local else spec.radius * self.scale, colour)

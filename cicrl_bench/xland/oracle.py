@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import constants as C
-from .planner import PICK, PUT, PUT_NEXT, TOUCH, AbstractState, Step, plan, variants
+from .planner import PICK, PUT, TOUCH, AbstractState, Step, plan, variants
 from .ruleset import OBJECT_TILES
 
 _DY = (-1, 0, 1, 0)
