@@ -20,29 +20,10 @@ import cicrl_bench.kinetix.controllers  # noqa: F401  (registers the scripted so
 from cicrl_bench.kinetix.level import load
 from cicrl_bench.kinetix.physics import PhysicsProfile
 from cicrl_bench.kinetix.render import PixelRenderer
-from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation, solution_policy
+from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation, replay_solution, run_policy
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 ZERO = np.zeros(ACTION_LOW.shape)
-
-
-def late_policy(level, delay: int):
-    """The stored solution of ``level`` started ``delay`` steps late (zero actions before it)."""
-    sol = level.solution
-    if sol.actions is not None:
-        table = np.repeat(np.asarray(sol.actions, dtype=np.float64), sol.repeat, axis=0)
-        return lambda sim: table[sim.steps - delay] if 0 <= sim.steps - delay < len(table) else ZERO
-    inner = solution_policy(level)
-    return lambda sim: ZERO if sim.steps < delay else inner(sim)
-
-
-def play(level, policy) -> tuple[float, int]:
-    """Last reward and number of steps of one default-physics episode under ``policy``."""
-    sim = Simulation(level, PhysicsProfile(level.physics))
-    reward, done = 0.0, False
-    while not done:
-        reward, done, _, _ = sim.step(policy(sim))
-    return reward, sim.steps
 
 
 def main(argv=None) -> int:
@@ -57,10 +38,9 @@ def main(argv=None) -> int:
         level = load(path)
         sim = Simulation(level, PhysicsProfile(level.physics))
         Image.fromarray(PixelRenderer(sim, 256).pixels()).save(args.out_dir / f"{level.name}.png")
-        reward, steps = play(level, solution_policy(level))
-        idle, _ = play(level, lambda s: ZERO)
-        late, late_steps = play(level, late_policy(level, 1))
-        ok = reward == 1.0
+        reward, ok, steps = replay_solution(level)
+        idle, _, _ = run_policy(level, lambda sim: ZERO)
+        late, _, late_steps = replay_solution(level, delay=1)
         failed += not ok
         shown = f"{steps} steps" if ok else f"FAIL {reward:+.0f}"
         print(f"{level.name:18s} {level.size:4s}  {shown:9s} {idle:+.0f}    {late:+.0f} ({late_steps})")

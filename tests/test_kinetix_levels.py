@@ -9,7 +9,7 @@ import cicrl_bench.kinetix.controllers  # noqa: F401  (registers the scripted so
 from cicrl_bench.kinetix.level import EPISODE_STEPS, SIZE_CAPS, load
 from cicrl_bench.kinetix.physics import PhysicsProfile
 from cicrl_bench.kinetix.render import SymbolicFeatures
-from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation, solution_policy
+from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation, replay_solution, run_policy, solution_policy
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 PATHS = sorted(LEVEL_DIR.glob("*.json"))
@@ -17,23 +17,8 @@ DESIGNED = [p for p in PATHS if p.stem != "example_car"]
 ZERO = np.zeros(ACTION_LOW.shape)
 
 
-def play(level, policy) -> tuple[float, int]:
-    """Run one default-physics episode of ``level`` under ``policy``; return (last reward, steps)."""
-    sim = Simulation(level, PhysicsProfile(level.physics))
-    reward, done = 0.0, False
-    while not done:
-        reward, done, _, _ = sim.step(policy(sim))
-    return reward, sim.steps
-
-
-def delayed(level, delay: int):
-    """The level's stored solution started ``delay`` steps late (zeros before it)."""
-    sol = level.solution
-    if sol.actions is not None:
-        table = np.repeat(np.asarray(sol.actions, dtype=np.float64), sol.repeat, axis=0)
-        return lambda sim: table[sim.steps - delay] if 0 <= sim.steps - delay < len(table) else ZERO
-    inner = solution_policy(level)
-    return lambda sim: ZERO if sim.steps < delay else inner(sim)
+def idle(sim):
+    return ZERO
 
 
 def test_enough_levels_ship():
@@ -57,20 +42,20 @@ def test_level_loads_with_matching_name_and_size(path):
 def test_solution_succeeds_also_one_step_late(path):
     level = load(path)
     for delay in (0, 1):
-        reward, steps = play(level, delayed(level, delay))
-        assert reward == 1.0, f"{path.stem}: solution delayed by {delay} ended with reward {reward}"
+        reward, success, steps = replay_solution(level, delay=delay)
+        assert success and reward == 1.0, f"{path.stem}: solution delayed by {delay} ended with return {reward}"
         assert steps <= EPISODE_STEPS
 
 
 @pytest.mark.parametrize("path", DESIGNED, ids=lambda p: p.stem)
 def test_doing_nothing_does_not_succeed(path):
-    reward, _ = play(load(path), lambda sim: ZERO)
-    assert reward != 1.0
+    _, success, _ = run_policy(load(path), idle)
+    assert not success
 
 
 def test_some_levels_can_be_lost():
     """Red hazards are live: idling already loses several levels."""
-    lost = [p.stem for p in DESIGNED if play(load(p), lambda sim: ZERO)[0] == -1.0]
+    lost = [p.stem for p in DESIGNED if run_policy(load(p), idle)[0] == -1.0]
     assert len(lost) >= 3, lost
 
 

@@ -65,6 +65,7 @@ __all__ = [
     "register_controller",
     "solution_policy",
     "replay_solution",
+    "run_policy",
 ]
 
 DT = 1.0 / 60.0
@@ -365,30 +366,50 @@ register_controller("constant", _constant)
 register_controller("cycle", _cycle)
 
 
-def solution_policy(level: Level) -> Callable[[Simulation], np.ndarray]:
-    """The stored solution of ``level`` as a policy ``sim -> action``."""
+def solution_policy(level: Level, *, delay: int = 0) -> Callable[[Simulation], np.ndarray]:
+    """The stored solution of ``level`` as a policy ``sim -> action``, started ``delay`` steps late.
+
+    Before the solution starts and after a stored action sequence ends the policy does nothing
+    (zero action). ``delay`` lets tests check that a solution does not hinge on exact timing.
+    """
     sol = level.solution
     if sol is None:
         raise LevelError(f"{level.name}: solution: the level has no stored solution")
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ValueError(f"delay: must be an int >= 0, got {delay!r}")
+    zero = np.zeros(ACTION_LOW.shape)
     if sol.actions is not None:
         table = np.asarray(sol.actions, dtype=np.float64)
-        zero = np.zeros(ACTION_LOW.shape)
-        return lambda sim: table[sim.steps // sol.repeat] if sim.steps // sol.repeat < len(table) else zero
+
+        def replay(sim: Simulation) -> np.ndarray:
+            index = (sim.steps - delay) // sol.repeat
+            return table[index] if 0 <= sim.steps - delay and index < len(table) else zero
+
+        return replay
     if sol.controller not in CONTROLLERS:
         known = ", ".join(sorted(CONTROLLERS))
         raise LevelError(f"{level.name}: solution.controller: unknown controller {sol.controller!r} (known: {known})")
-    return CONTROLLERS[sol.controller](sol.params)
+    controller = CONTROLLERS[sol.controller](sol.params)
+    return controller if delay == 0 else (lambda sim: zero if sim.steps < delay else controller(sim))
 
 
-def replay_solution(level: Level, profile: PhysicsProfile | None = None, *, substeps: int = 2) -> tuple[float, bool, int]:
-    """Play the stored solution once; return ``(return, success, steps)``.
+def run_policy(
+    level: Level, policy: Callable[[Simulation], np.ndarray], profile: PhysicsProfile | None = None, *, substeps: int = 2
+) -> tuple[float, bool, int]:
+    """Play one episode of ``level`` under ``policy``; return ``(return, success, steps)``.
 
     Without ``profile`` the level's own physics block applies.
     """
     sim = Simulation(level, profile or PhysicsProfile(level.physics), substeps=substeps)
-    policy = solution_policy(level)
     total, done, success = 0.0, False, False
     while not done:
         reward, done, success, _ = sim.step(policy(sim))
         total += reward
     return total, success, sim.steps
+
+
+def replay_solution(
+    level: Level, profile: PhysicsProfile | None = None, *, substeps: int = 2, delay: int = 0
+) -> tuple[float, bool, int]:
+    """Play the stored solution once (``delay`` steps late); return ``(return, success, steps)``."""
+    return run_policy(level, solution_policy(level, delay=delay), profile, substeps=substeps)
