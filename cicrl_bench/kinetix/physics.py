@@ -47,6 +47,7 @@ Table 4's ranges. ``friction`` drifts the global base friction (0.1 → 1.5, as 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -183,14 +184,22 @@ class PhysicsProfile:
         fric = np.asarray(frictions, dtype=np.float64)
         rest = np.asarray(restitutions, dtype=np.float64)
         if self.object_seed is not None:
-            draws = np.empty((len(dens), 3))
-            for i in range(len(dens)):
-                r = np.random.default_rng((self.object_seed, i))
-                draws[i] = (_draw(r, "density"), _draw(r, "friction"), _draw(r, "restitution"))
+            draws = np.array([_object_draw(self.object_seed, i) for i in range(len(dens))]).reshape(-1, 3)
             return dens * draws[:, 0], draws[:, 1], draws[:, 2]
         if self.restitution is not None:
             rest = np.full_like(rest, self.restitution)
         return dens, fric, rest
+
+
+@functools.lru_cache(maxsize=4096)
+def _object_draw(object_seed: int, index: int) -> tuple[float, float, float]:
+    """Table 4 (density multiplier, friction, restitution) of body ``index`` under ``object_seed``.
+
+    Cached: a profile is re-applied at every inner-episode reset, and seeding a generator costs
+    far more than the episode's other set-up.
+    """
+    r = np.random.default_rng((object_seed, index))
+    return (_draw(r, "density"), _draw(r, "friction"), _draw(r, "restitution"))
 
 
 def sample_profile(rng: np.random.Generator) -> PhysicsProfile:
