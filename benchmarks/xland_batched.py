@@ -65,7 +65,10 @@ def vector_rate(num_envs: int, steps: int, warm_up: int) -> float:
 
 
 def jax_rate(num_envs: int, steps: int) -> float | None:
-    """XLand-MiniGrid (JAX, CPU) stepping ``num_envs`` envs with vmap + jit, random actions."""
+    """XLand-MiniGrid (JAX, CPU): ``num_envs`` envs, vmap + jit, ``steps`` steps in one ``lax.scan``.
+
+    The whole rollout is one compiled call (how JAX code gets its speed); compilation is excluded.
+    """
     try:
         import jax
         import xminigrid
@@ -73,17 +76,18 @@ def jax_rate(num_envs: int, steps: int) -> float | None:
         return None
     # default parameters: no benchmark download is needed (this machine may be offline)
     env, params = xminigrid.make("XLand-MiniGrid-R1-9x9")
-    keys = jax.random.split(jax.random.key(0), num_envs)
     reset = jax.jit(jax.vmap(env.reset, in_axes=(None, 0)))
-    step = jax.jit(jax.vmap(env.step, in_axes=(None, 0, 0)))
-    timestep = reset(params, keys)
+    step = jax.vmap(env.step, in_axes=(None, 0, 0))
+
+    @jax.jit
+    def rollout(timestep, actions):
+        return jax.lax.scan(lambda ts, a: (step(params, ts, a), None), timestep, actions)[0]
+
+    timestep = reset(params, jax.random.split(jax.random.key(0), num_envs))
     actions = jax.random.randint(jax.random.key(1), (steps, num_envs), 0, 6)
-    timestep = step(params, timestep, actions[0])
-    jax.block_until_ready(timestep)
+    jax.block_until_ready(rollout(timestep, actions))  # compile
     start = time.perf_counter()
-    for a in actions:
-        timestep = step(params, timestep, a)
-    jax.block_until_ready(timestep)
+    jax.block_until_ready(rollout(timestep, actions))
     return num_envs * steps / (time.perf_counter() - start)
 
 
