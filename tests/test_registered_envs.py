@@ -110,3 +110,17 @@ def test_xland_action_outside_discrete_space_is_rejected():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="outside the action space"):
         env.step(6)
+
+
+@pytest.mark.parametrize(
+    "env_id,mode", [("CICRL/XLand-NS-v0", "rgb_array"), ("CICRL/XLand-NS-v0", "ansi"), ("CICRL/Kinetix-NS-v0", "rgb_array")]
+)
+def test_render_modes_pass_the_checker_and_render_frames(env_id, mode):
+    env = gym.make(env_id, episodes=2, render_mode=mode)
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    if mode == "ansi":
+        assert isinstance(frame, str) and frame.strip()
+    else:
+        assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
