@@ -124,3 +124,44 @@ def test_render_modes_pass_the_checker_and_render_frames(env_id, mode):
         assert isinstance(frame, str) and frame.strip()
     else:
         assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def switch_gaps_and_ids(env_id, lifetimes, episodes=30, **kwargs):
+    """Per lifetime: the dynamics id of each inner episode (1-step episodes keep this fast)."""
+    env = gym.make(env_id, episodes=episodes, max_steps=1, **kwargs)
+    runs = []
+    for seed in range(lifetimes):
+        env.reset(seed=seed)
+        ids, switches, terminated = [], [], False
+        while not terminated:
+            _, _, terminated, _, info = env.step(0)
+            ids.append(info["dynamics_id"])
+            switches.append(info["switch"])
+        assert switches == [False] + [a != b for a, b in zip(ids, ids[1:])]
+        runs.append(ids)
+    return runs
+
+
+def phase_lengths(ids):
+    lengths, run = [], 1
+    for a, b in zip(ids, ids[1:]):
+        if a == b:
+            run += 1
+        else:
+            lengths.append(run)
+            run = 1
+    return lengths
+
+
+def test_xland_schedules_have_their_switch_statistics_in_the_real_env():
+    ns = switch_gaps_and_ids("CICRL/XLand-NS-v0", 120)
+    gaps = [g for ids in ns for g in phase_lengths(ids)]
+    assert set(gaps) == set(range(1, 11))
+    assert all(len(set(ids)) == len(phase_lengths(ids)) + 1 for ids in ns)  # every phase is new dynamics
+    assert all(len(set(ids)) == 1 for ids in switch_gaps_and_ids("CICRL/XLand-Static-v0", 10))
+    assert all(len(set(ids)) == 30 for ids in switch_gaps_and_ids("CICRL/XLand-DR-v0", 10))
+    for ids in switch_gaps_and_ids("CICRL/XLand-ABLoop-v0", 10):
+        a, b = ids[0], ids[3]
+        assert a != b and ids == ([a] * 3 + [b] * 3) * 5
+    for ids in switch_gaps_and_ids("CICRL/XLand-NS-v0", 10, split="test"):
+        assert phase_lengths(ids) and all(1 <= g <= 10 for g in phase_lengths(ids))
