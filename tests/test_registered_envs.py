@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import cicrl_bench
+from test_schedules import gaps
 
 XLAND_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/XLand")]
 KINETIX_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/Kinetix")]
@@ -142,26 +143,15 @@ def switch_gaps_and_ids(env_id, lifetimes, episodes=30, **kwargs):
     return runs
 
 
-def phase_lengths(ids):
-    lengths, run = [], 1
-    for a, b in zip(ids, ids[1:]):
-        if a == b:
-            run += 1
-        else:
-            lengths.append(run)
-            run = 1
-    return lengths
-
-
 def test_xland_schedules_have_their_switch_statistics_in_the_real_env():
     ns = switch_gaps_and_ids("CICRL/XLand-NS-v0", 120)
-    gaps = [g for ids in ns for g in phase_lengths(ids)]
-    assert set(gaps) == set(range(1, 11))
-    assert all(len(set(ids)) == len(phase_lengths(ids)) + 1 for ids in ns)  # every phase is new dynamics
+    seen = [g for ids in ns for g in gaps(ids)]
+    assert set(seen) == set(range(1, 11))
+    assert all(len(set(ids)) == len(gaps(ids)) + 1 for ids in ns)  # every phase is new dynamics
     assert all(len(set(ids)) == 1 for ids in switch_gaps_and_ids("CICRL/XLand-Static-v0", 10))
     assert all(len(set(ids)) == 30 for ids in switch_gaps_and_ids("CICRL/XLand-DR-v0", 10))
     for ids in switch_gaps_and_ids("CICRL/XLand-ABLoop-v0", 10):
         a, b = ids[0], ids[3]
         assert a != b and ids == ([a] * 3 + [b] * 3) * 5
     for ids in switch_gaps_and_ids("CICRL/XLand-NS-v0", 10, split="test"):
-        assert phase_lengths(ids) and all(1 <= g <= 10 for g in phase_lengths(ids))
+        assert gaps(ids) and all(1 <= g <= 10 for g in gaps(ids))
