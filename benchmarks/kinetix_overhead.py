@@ -26,6 +26,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from common import row
 
 import cicrl_bench  # noqa: F401  (registers the IDs)
 from cicrl_bench.kinetix import level as level_format
@@ -33,7 +34,6 @@ from cicrl_bench.kinetix.level import NUM_MOTOR_SLOTS
 from cicrl_bench.kinetix.simulator import DT, build_space
 from cicrl_bench.kinetix.world import KinetixWorld
 from cicrl_bench.resources import levels_dir
-from common import row
 
 ROUNDS = 5  # env and raw are timed alternately; the best of each counts
 
@@ -43,26 +43,53 @@ def _box(hx: float, hy: float) -> list[list[float]]:
 
 
 EIGHT_BODIES = {
-    "format": level_format.FORMAT, "version": 1, "name": "eight_bodies", "size": "L",
+    "format": level_format.FORMAT,
+    "version": 1,
+    "name": "eight_bodies",
+    "size": "L",
     "description": "A car with two motors, a hinged arm and a thruster among three loose shapes.",
     "bodies": [
         {"id": "chassis", "shape": "polygon", "vertices": _box(0.6, 0.12), "position": [1.2, 0.95], "role": "green"},
         {"id": "wheel_back", "shape": "circle", "radius": 0.22, "position": [0.75, 0.65], "friction": 1.5},
         {"id": "wheel_front", "shape": "circle", "radius": 0.22, "position": [1.65, 0.65], "friction": 1.5},
-        {"id": "arm", "shape": "polygon", "vertices": [[-0.05, 0.0], [0.05, 0.0], [0.05, 0.6], [-0.05, 0.6]],
-         "position": [1.2, 1.07]},
+        {
+            "id": "arm",
+            "shape": "polygon",
+            "vertices": [[-0.05, 0.0], [0.05, 0.0], [0.05, 0.6], [-0.05, 0.6]],
+            "position": [1.2, 1.07],
+        },
         {"id": "box", "shape": "polygon", "vertices": _box(0.2, 0.2), "position": [2.6, 0.6]},
-        {"id": "wedge", "shape": "polygon", "vertices": [[-0.25, -0.2], [0.25, -0.2], [0.0, 0.25]],
-         "position": [3.2, 1.5]},
+        {
+            "id": "wedge",
+            "shape": "polygon",
+            "vertices": [[-0.25, -0.2], [0.25, -0.2], [0.0, 0.25]],
+            "position": [3.2, 1.5],
+        },
         {"id": "ball", "shape": "circle", "radius": 0.18, "position": [2.2, 2.5], "restitution": 0.3},
-        {"id": "goal", "shape": "polygon", "vertices": _box(0.2, 0.4), "position": [4.5, 0.8], "fixed": True,
-         "role": "blue"},
+        {
+            "id": "goal",
+            "shape": "polygon",
+            "vertices": _box(0.2, 0.4),
+            "position": [4.5, 0.8],
+            "fixed": True,
+            "role": "blue",
+        },
     ],
     "joints": [
-        {"type": "revolute", "a": "chassis", "b": "wheel_back", "anchor": [0.75, 0.65],
-         "motor": {"slot": 0, "speed": -1.0}},
-        {"type": "revolute", "a": "chassis", "b": "wheel_front", "anchor": [1.65, 0.65],
-         "motor": {"slot": 1, "speed": -1.0}},
+        {
+            "type": "revolute",
+            "a": "chassis",
+            "b": "wheel_back",
+            "anchor": [0.75, 0.65],
+            "motor": {"slot": 0, "speed": -1.0},
+        },
+        {
+            "type": "revolute",
+            "a": "chassis",
+            "b": "wheel_front",
+            "anchor": [1.65, 0.65],
+            "motor": {"slot": 1, "speed": -1.0},
+        },
         {"type": "revolute", "a": "chassis", "b": "arm", "anchor": [1.2, 1.07], "limits": [-1.0, 1.0]},
     ],
     "thrusters": [{"body": "chassis", "position": [-0.6, 0.0], "slot": 0, "power": 0.5}],
@@ -139,12 +166,15 @@ def raw_run(level: level_format.Level, episodes: list, actions: np.ndarray, subs
         for profile, n in episodes:
             scene = build_space(level, profile)
             space, motors, thrusters = scene.space, scene.motors, scene.thrusters
-            for a in steps[i: i + n]:
+            for a in steps[i : i + n]:
                 for motor, slot, rate, torque in motors:
                     motor.max_force = torque if a[slot] != 0.0 else 0.0
                     motor.rate = rate * a[slot]
-                pushes = [(body, (cap * a[NUM_MOTOR_SLOTS + slot] * c, cap * a[NUM_MOTOR_SLOTS + slot] * s), point)
-                          for body, slot, cap, c, s, point in thrusters if a[NUM_MOTOR_SLOTS + slot] != 0.0]
+                pushes = [
+                    (body, (cap * a[NUM_MOTOR_SLOTS + slot] * c, cap * a[NUM_MOTOR_SLOTS + slot] * s), point)
+                    for body, slot, cap, c, s, point in thrusters
+                    if a[NUM_MOTOR_SLOTS + slot] != 0.0
+                ]
                 for _ in range(substeps):
                     for body, force, point in pushes:
                         body.apply_force_at_local_point(force, point)
@@ -176,8 +206,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         eight = Path(tmp) / "eight_bodies.json"
         eight.write_text(json.dumps(EIGHT_BODIES), encoding="utf-8")
-        scenes = {"example_car (4 bodies)": str(levels_dir() / "kinetix" / "example_car.json"),
-                  "eight_bodies (8 bodies)": str(eight)}
+        scenes = {
+            "example_car (4 bodies)": str(levels_dir() / "kinetix" / "example_car.json"),
+            "eight_bodies (8 bodies)": str(eight),
+        }
         print(f"{args.steps} agent steps of {args.substeps} x 1/60 s, random actions; cost = time per step / raw")
         for name, path in scenes.items():
             level = level_format.load(path)
@@ -187,9 +219,11 @@ def main() -> None:
                 for label, make_run in (("gymnasium.make", gym_run), ("KinetixWorld", world_run)):
                     run = make_run(path, mode, actions, args.substeps)
                     seconds, raw_seconds, same = race(run, level, actions, args.substeps)
-                    print(row(f"  {label} obs_mode={mode}", args.steps / seconds)
-                          + f"  cost x{seconds / raw_seconds:4.2f}  (raw {args.steps / raw_seconds:,.0f}/s)"
-                          + ("" if same else "  RAW REPLAY DIVERGED"))
+                    print(
+                        row(f"  {label} obs_mode={mode}", args.steps / seconds)
+                        + f"  cost x{seconds / raw_seconds:4.2f}  (raw {args.steps / raw_seconds:,.0f}/s)"
+                        + ("" if same else "  RAW REPLAY DIVERGED")
+                    )
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Memory growth of one environment over many steps (resident set size, from /proc).
 
-    python benchmarks/memory.py [--steps 1000000] [--env CICRL/XLand-NS-v0]
+python benchmarks/memory.py [--steps 1000000] [--env CICRL/XLand-NS-v0]
 """
 
 from __future__ import annotations
@@ -49,8 +49,10 @@ def main() -> None:
         if i % (args.steps // 10) == 0:
             gc.collect()
             marks.append(rss_mb())
-    print(f"{args.env}: RSS after {args.warmup:,} warm-up steps {start:.1f} MB; every {args.steps // 10:,} steps: "
-          + ", ".join(f"{m:.1f}" for m in marks))
+    print(
+        f"{args.env}: RSS after {args.warmup:,} warm-up steps {start:.1f} MB; every {args.steps // 10:,} steps: "
+        + ", ".join(f"{m:.1f}" for m in marks)
+    )
     print(f"growth over {args.steps:,} steps: {marks[-1] - start:+.2f} MB")
 
 

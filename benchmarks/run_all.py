@@ -1,6 +1,6 @@
 """Run every benchmark in one process group and print their tables one after another.
 
-    pip install -e ".[benchmarks]" && python benchmarks/run_all.py
+pip install -e ".[benchmarks]" && python benchmarks/run_all.py
 """
 
 from __future__ import annotations

@@ -15,11 +15,11 @@ import argparse
 
 import gymnasium as gym
 import numpy as np
+from common import best_rate, row
 
 import cicrl_bench  # noqa: F401  (registers the IDs)
 from cicrl_bench.xland import engine
 from cicrl_bench.xland.world import XLandWorld
-from common import best_rate, row
 
 N_ACTIONS = 1_000_003
 

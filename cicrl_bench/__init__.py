@@ -8,8 +8,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .evaluation import EvaluationResult, RandomAgent, evaluate  # noqa: E402
-from .registration import ENV_IDS, register_envs  # noqa: E402
+from .evaluation import EvaluationResult, RandomAgent, evaluate
+from .registration import ENV_IDS, register_envs
 
 register_envs()
 

@@ -62,7 +62,9 @@ def record_lifetime(
 def _record(env_id, seed, agent, episodes, env_kwargs) -> tuple[list[Image.Image], float]:
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise ValueError(f"episodes must be a positive int or None, got {episodes!r}")
-    envs = gym.make_vec(env_id, num_envs=1, vectorization_mode="sync", render_mode="rgb_array", **dict(env_kwargs or {}))
+    envs = gym.make_vec(
+        env_id, num_envs=1, vectorization_mode="sync", render_mode="rgb_array", **dict(env_kwargs or {})
+    )
     try:
         lifetime = envs.envs[0].unwrapped
         if not isinstance(lifetime, LifetimeEnv):

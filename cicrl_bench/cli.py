@@ -161,11 +161,20 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     kwargs = dict(num_lifetimes=args.lifetimes, seed=args.seed, env_kwargs=args.env_kwargs, num_envs=args.num_envs)
     if args.workers:
         with cf.ProcessPoolExecutor(max_workers=args.workers) as pool:
-            result = evaluate(agent, args.env, executor=pool, shards=min(args.workers, args.lifetimes), progress=not args.quiet, **kwargs)
+            result = evaluate(
+                agent,
+                args.env,
+                executor=pool,
+                shards=min(args.workers, args.lifetimes),
+                progress=not args.quiet,
+                **kwargs,
+            )
     else:
         result = evaluate(agent, args.env, progress=not args.quiet, **kwargs)
     out = result.save(args.out)
-    print(f"{args.env}: {result.num_lifetimes} lifetimes x {result.episodes} episodes, agent {result.metadata['agent']}")
+    print(
+        f"{args.env}: {result.num_lifetimes} lifetimes x {result.episodes} episodes, agent {result.metadata['agent']}"
+    )
     print(result.table())
     print(f"wrote {out}")
     return 0
@@ -175,9 +184,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import write_report
 
     result = EvaluationResult.load(args.results)
-    ci = bootstrap_ci(result.returns, result.dynamics, n_boot=args.n_boot, confidence=args.confidence, seed=args.ci_seed)
+    ci = bootstrap_ci(
+        result.returns, result.dynamics, n_boot=args.n_boot, confidence=args.confidence, seed=args.ci_seed
+    )
     meta = result.metadata
-    print(f"{meta.get('env_id')}: {result.num_lifetimes} lifetimes x {result.episodes} episodes, agent {meta.get('agent')}")
+    shape = f"{result.num_lifetimes} lifetimes x {result.episodes} episodes"
+    print(f"{meta.get('env_id')}: {shape}, agent {meta.get('agent')}")
     print(f"metric        value    {100 * args.confidence:g}% bootstrap CI over lifetimes")
     print(result.table(ci))
     out_dir = Path(args.out_dir) if args.out_dir else Path(args.results).parent
@@ -192,7 +204,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
     _check_env_id(args.env)
     agent = make_agent(args.agent, args.env, args.env_kwargs)
     path = render_lifetime_gif(
-        args.env, args.out, seed=args.seed, agent=agent, episodes=args.episodes, env_kwargs=args.env_kwargs, fps=args.fps
+        args.env,
+        args.out,
+        seed=args.seed,
+        agent=agent,
+        episodes=args.episodes,
+        env_kwargs=args.env_kwargs,
+        fps=args.fps,
     )
     print(f"wrote {path}")
     return 0
@@ -213,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_non_negative_int, default=0, help="lifetime k is reset with seed + k")
     p.add_argument("--num-envs", type=_positive_int, default=None, help="lifetimes run at once per vector env")
     p.add_argument("--workers", type=_positive_int, default=None, help="shard over this many processes")
-    p.add_argument("--env-kwargs", type=_json_object, default={}, help='JSON object, e.g. \'{"episodes": 10}\'')
+    p.add_argument("--env-kwargs", type=_json_object, default={}, help="JSON object, e.g. '{\"episodes\": 10}'")
     p.add_argument("--out", required=True, help="results JSON to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_evaluate)
@@ -243,7 +261,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (CLIError, ValueError, TypeError, FileNotFoundError, ImportError, gym.error.Error, pickle.PicklingError) as exc:
+    except (
+        CLIError,
+        ValueError,
+        TypeError,
+        FileNotFoundError,
+        ImportError,
+        gym.error.Error,
+        pickle.PicklingError,
+    ) as exc:
         print(f"cicrl-bench {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -53,15 +53,11 @@ def _as_returns(returns) -> np.ndarray:
     if r.ndim != 2:
         raise ValueError(f"returns must be 2-D [lifetimes, episodes], got shape {r.shape}")
     if r.size == 0:
-        raise ValueError(
-            f"returns is empty (shape {r.shape}); need at least one lifetime and one episode"
-        )
+        raise ValueError(f"returns is empty (shape {r.shape}); need at least one lifetime and one episode")
     bad = np.argwhere(~np.isfinite(r))
     if bad.size:
         i, j = (int(x) for x in bad[0])
-        raise ValueError(
-            f"returns[{i}, {j}] = {r[i, j]!r} is not finite ({len(bad)} non-finite entries)"
-        )
+        raise ValueError(f"returns[{i}, {j}] = {r[i, j]!r} is not finite ({len(bad)} non-finite entries)")
     return r
 
 
@@ -173,10 +169,7 @@ def _masked_mean(weights: np.ndarray, values: np.ndarray, mask: np.ndarray) -> f
 def _metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
     """The five metrics with lifetime ``i`` counted ``weights[i]`` times (bootstrap resampling)."""
     sums, counts, zs_k = _zs_by_code(p, weights)
-    if zs == "first_encounter":
-        zs_return = float(sums.sum() / counts.sum())
-    else:
-        zs_return = float(zs_k[counts > 0].mean())
+    zs_return = float(sums.sum() / counts.sum()) if zs == "first_encounter" else float(zs_k[counts > 0].mean())
     diff = p.returns - zs_k[p.codes]
     n_cells = float(weights.sum()) * p.returns.shape[1]
     return {

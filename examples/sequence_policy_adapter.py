@@ -45,7 +45,9 @@ class GRUPolicy(nn.Module):
     """Embeds the egocentric view's (tile, colour) ids and the in-context inputs; a GRU cell
     carries the state from step to step; a linear head gives action logits."""
 
-    def __init__(self, observation_space: gym.spaces.Dict, n_actions: int, embed_dim: int = EMBED_DIM, hidden: int = HIDDEN):
+    def __init__(
+        self, observation_space: gym.spaces.Dict, n_actions: int, embed_dim: int = EMBED_DIM, hidden: int = HIDDEN
+    ):
         super().__init__()
         view = observation_space["obs"]
         self.n_actions = n_actions

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_evaluation import TINY_MODULE_ID, TinyOracle
+from support import TINY_MODULE_ID, TinyOracle
 
 from cicrl_bench.cli import main
 from cicrl_bench.evaluation import EvaluationResult, RandomAgent, evaluate
@@ -31,7 +31,19 @@ def test_list_names_envs_schedules_and_levels(capsys):
 
 
 def _evaluate_args(out, *extra):
-    return ["evaluate", "--env", TINY_MODULE_ID, "--lifetimes", "5", "--seed", "3", "--out", str(out), "--quiet", *extra]
+    return [
+        "evaluate",
+        "--env",
+        TINY_MODULE_ID,
+        "--lifetimes",
+        "5",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
 
 
 def test_evaluate_writes_the_same_result_as_the_api(tmp_path, capsys):
@@ -42,7 +54,12 @@ def test_evaluate_writes_the_same_result_as_the_api(tmp_path, capsys):
     from gymnasium import spaces
 
     expected = evaluate(
-        RandomAgent(spaces.Discrete(3)), TINY_MODULE_ID, num_lifetimes=5, seed=3, env_kwargs={"episodes": 4}, progress=False
+        RandomAgent(spaces.Discrete(3)),
+        TINY_MODULE_ID,
+        num_lifetimes=5,
+        seed=3,
+        env_kwargs={"episodes": 4},
+        progress=False,
     )
     assert EvaluationResult.load(out) == expected
 
@@ -80,11 +97,23 @@ def test_render_writes_an_animated_gif(tmp_path):
     ("argv", "message"),
     [
         (["evaluate", "--env", "CICRL/NoSuch-v0", "--lifetimes", "1", "--out", "x.json"], "unknown env id"),
-        (["evaluate", "--env", TINY_MODULE_ID, "--agent", "bogus", "--lifetimes", "1", "--out", "x.json"], "module:factory"),
-        (["evaluate", "--env", TINY_MODULE_ID, "--agent", "no_such_mod:f", "--lifetimes", "1", "--out", "x.json"], "cannot import"),
-        (["evaluate", "--env", TINY_MODULE_ID, "--agent", "test_cli:missing", "--lifetimes", "1", "--out", "x.json"], "no attribute"),
+        (
+            ["evaluate", "--env", TINY_MODULE_ID, "--agent", "bogus", "--lifetimes", "1", "--out", "x.json"],
+            "module:factory",
+        ),
+        (
+            ["evaluate", "--env", TINY_MODULE_ID, "--agent", "no_such_mod:f", "--lifetimes", "1", "--out", "x.json"],
+            "cannot import",
+        ),
+        (
+            ["evaluate", "--env", TINY_MODULE_ID, "--agent", "test_cli:missing", "--lifetimes", "1", "--out", "x.json"],
+            "no attribute",
+        ),
         (["report", "missing.json"], "missing.json"),
-        (["evaluate", "--env", TINY_MODULE_ID, "--agent", "oracle", "--lifetimes", "1", "--out", "x.json"], "not an XLand env"),
+        (
+            ["evaluate", "--env", TINY_MODULE_ID, "--agent", "oracle", "--lifetimes", "1", "--out", "x.json"],
+            "not an XLand env",
+        ),
     ],
 )
 def test_bad_arguments_fail_with_a_message(argv, message, capsys, tmp_path, monkeypatch):
@@ -113,13 +142,21 @@ def test_subprocess_evaluate_then_report(tmp_path):
     results = tmp_path / "r.json"
     run = subprocess.run(
         [sys.executable, "-m", "cicrl_bench.cli", *_evaluate_args(results)],
-        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120,
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
     )
     assert run.returncode == 0, run.stderr
     assert "Seq-Return" in run.stdout
     run = subprocess.run(
         [sys.executable, "-m", "cicrl_bench.cli", "report", str(results), "--n-boot", "20"],
-        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120,
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
     )
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "mean_return.png").is_file() and (tmp_path / "phase_delta.png").is_file()

@@ -1,7 +1,6 @@
 """evaluate(), the agent adapters and EvaluationResult, on a tiny lifetime env defined here.
 
-The tiny env is importable as ``test_evaluation:CICRLTest/Tiny-v0`` so that worker processes (and
-the CLI in a subprocess) can build it; the sharding and CLI tests import it from this module.
+The tiny env lives in ``support.py`` (importable as ``support:CICRLTest/Tiny-v0`` by workers).
 """
 
 import json
@@ -11,9 +10,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from support import TINY_EPISODES, TINY_ID, TinyEnv, TinyOracle, context_policy
 
 import cicrl_bench
-from cicrl_bench.domain import Domain
 from cicrl_bench.evaluation import (
     CallableAgent,
     EvaluationResult,
@@ -21,78 +20,7 @@ from cicrl_bench.evaluation import (
     SB3Agent,
     evaluate,
 )
-from cicrl_bench.lifetime import LifetimeEnv
 from cicrl_bench.metrics import compute_metrics
-
-TINY_ID = "CICRLTest/Tiny-v0"
-TINY_MODULE_ID = f"test_evaluation:{TINY_ID}"
-TINY_EPISODES = 6
-
-
-class TinyDomain(Domain):
-    """Three actions; the dynamics name the rewarded one. An inner episode lasts at most 3 steps;
-    hitting the rewarded action at step ``t`` pays ``1 / t`` and ends the episode."""
-
-    def __init__(self):
-        self.observation_space = spaces.Box(0.0, 1.0, (2,), np.float32)
-        self.action_space = spaces.Discrete(3)
-        self.reward_range = (0.0, 1.0)
-        self.max_episode_steps = 3
-
-    def make_dynamics(self, params, rng):
-        if params:
-            raise ValueError(f"unknown params {sorted(params)}")
-        return int(rng.integers(0, 10**9))
-
-    def dynamics_id(self, dynamics):
-        return dynamics
-
-    def reset_world(self, dynamics, rng):
-        self._target = dynamics % 3
-        self._t = 0
-        self._obs = rng.random(2).astype(np.float32)
-        return self._obs.copy()
-
-    def step_world(self, action):
-        self._t += 1
-        hit = int(action) == self._target
-        return self._obs.copy(), (1.0 / self._t if hit else 0.0), hit, hit, {}
-
-    def render(self, mode):
-        frame = np.zeros((12, 12, 3), dtype=np.uint8)
-        frame[:, :, self._target] = 80 * self._t
-        return frame
-
-
-class TinyEnv(LifetimeEnv):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
-
-    def __init__(self, *, episodes=TINY_EPISODES, schedule="random", render_mode=None):
-        super().__init__(TinyDomain(), episodes=episodes, schedule=schedule, render_mode=render_mode)
-
-
-if TINY_ID not in gym.registry:
-    gym.register(TINY_ID, entry_point=TinyEnv)
-    gym.register("CICRLTest/TinyLimited-v0", entry_point=TinyEnv, max_episode_steps=4)
-
-
-def context_policy(observations):
-    """Repeat the previous action if it paid, else try the next one: learns from context only."""
-    prev = np.asarray(observations["prev_action"]) % 4  # 3 is "no action yet"
-    paid = np.asarray(observations["prev_reward"])[:, 0] > 0
-    return np.where(paid, prev, (prev + 1) % 4 % 3).astype(np.int64)
-
-
-class TinyOracle:
-    """Privileged agent: reads the hidden target of each slot."""
-
-    needs_env_access = True
-
-    def bind(self, envs):
-        self.envs = envs
-
-    def act(self, observations):
-        return np.array([env.unwrapped.dynamics % 3 for env in self.envs.envs])
 
 
 def manual_returns(env_id, seed, num_lifetimes, policy):
@@ -141,11 +69,12 @@ def test_lifetime_k_is_the_lifetime_seeded_seed_plus_k():
     np.testing.assert_array_equal(result.returns, manual_returns(TINY_ID, 11, 7, context_policy))
 
 
-@pytest.mark.parametrize("agent_factory", [lambda: RandomAgent(spaces.Discrete(3)), lambda: CallableAgent(context_policy)])
+@pytest.mark.parametrize(
+    "agent_factory", [lambda: RandomAgent(spaces.Discrete(3)), lambda: CallableAgent(context_policy)]
+)
 def test_same_seed_same_result_whatever_the_batching(agent_factory):
     runs = [
-        evaluate(agent_factory(), TINY_ID, num_lifetimes=7, seed=5, num_envs=n, progress=False)
-        for n in (None, 1, 3, 7)
+        evaluate(agent_factory(), TINY_ID, num_lifetimes=7, seed=5, num_envs=n, progress=False) for n in (None, 1, 3, 7)
     ]
     for other in runs[1:]:
         assert other == runs[0]
@@ -203,13 +132,13 @@ def test_json_round_trip_is_exact(tmp_path):
 def test_load_errors_name_the_file_and_field(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    with pytest.raises(ValueError, match="bad.json"):
+    with pytest.raises(ValueError, match=r"bad\.json"):
         EvaluationResult.load(bad)
     result = evaluate(RandomAgent(spaces.Discrete(3)), TINY_ID, num_lifetimes=2, seed=0, progress=False)
     doc = result.to_json_dict()
     doc["records"][0][4] = "high"
     bad.write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match="bad.json.*episode_return"):
+    with pytest.raises(ValueError, match=r"bad\.json.*episode_return"):
         EvaluationResult.load(bad)
     doc = result.to_json_dict()
     del doc["records"][3]
@@ -284,7 +213,12 @@ def test_recurrent_ppo_agent_end_to_end():
     sb3_contrib = pytest.importorskip("sb3_contrib")
     env = gym.make(TINY_ID)
     model = sb3_contrib.RecurrentPPO(
-        "MultiInputLstmPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu",
+        "MultiInputLstmPolicy",
+        env,
+        n_steps=16,
+        batch_size=16,
+        seed=0,
+        device="cpu",
         policy_kwargs={"lstm_hidden_size": 8, "net_arch": [8]},
     )
     results = [evaluate(SB3Agent(model), TINY_ID, num_lifetimes=2, seed=0, progress=False) for _ in range(2)]
@@ -299,7 +233,15 @@ XLAND_IDS = ("CICRL/XLand-NS-v0", "CICRL/XLand-ABLoop-v0")
 def test_real_xland_ids_evaluate_deterministically(env_id):
     kwargs = {"episodes": 7, "split": "test"}
     runs = [
-        evaluate(RandomAgent(spaces.Discrete(6)), env_id, num_lifetimes=3, seed=0, env_kwargs=kwargs, num_envs=n, progress=False)
+        evaluate(
+            RandomAgent(spaces.Discrete(6)),
+            env_id,
+            num_lifetimes=3,
+            seed=0,
+            env_kwargs=kwargs,
+            num_envs=n,
+            progress=False,
+        )
         for n in (3, 2)
     ]
     assert runs[0] == runs[1]
@@ -320,7 +262,9 @@ def test_native_vector_entry_point_gives_the_sync_result():
     )
     kwargs = {"episodes": 4, "split": "test"}
     runs = [
-        evaluate(RandomAgent(spaces.Discrete(6)), env, num_lifetimes=5, seed=1, env_kwargs=kwargs, num_envs=3, progress=False)
+        evaluate(
+            RandomAgent(spaces.Discrete(6)), env, num_lifetimes=5, seed=1, env_kwargs=kwargs, num_envs=3, progress=False
+        )
         for env in (native, spec.id)
     ]
     assert runs[0] == runs[1]
@@ -331,9 +275,16 @@ def test_same_step_autoreset_keeps_every_lifetimes_last_episode():
     # must come from final_info, not be dropped.
     kwargs = {"episodes": 3, "split": "test"}
     agent = lambda: RandomAgent(spaces.Discrete(6))  # noqa: E731
-    next_step = evaluate(agent(), "CICRL/XLand-NS-v0", num_lifetimes=3, seed=2, env_kwargs=kwargs, num_envs=2, progress=False)
+    next_step = evaluate(
+        agent(), "CICRL/XLand-NS-v0", num_lifetimes=3, seed=2, env_kwargs=kwargs, num_envs=2, progress=False
+    )
     same_step = evaluate(
-        agent(), "CICRL/XLand-NS-v0", num_lifetimes=3, seed=2, num_envs=2, progress=False,
+        agent(),
+        "CICRL/XLand-NS-v0",
+        num_lifetimes=3,
+        seed=2,
+        num_envs=2,
+        progress=False,
         env_kwargs={**kwargs, "autoreset_mode": "SameStep"},
     )
     assert same_step.returns.shape == (3, 3)

@@ -16,7 +16,11 @@ def _run(script, *args, cwd):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     run = subprocess.run(
         [sys.executable, str(ROOT / "examples" / script), *args],
-        capture_output=True, text=True, env=env, cwd=cwd, timeout=300,
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=300,
     )
     assert run.returncode == 0, run.stderr[-3000:]
     assert "Δ_Adapt" in run.stdout

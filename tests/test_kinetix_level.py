@@ -112,14 +112,20 @@ def test_integers_too_large_for_a_float_are_rejected():
         lv.loads(json.dumps(data), source="z.json")
 
 
-@pytest.mark.parametrize("old, new, field", [
-    ('"size": "M"', '"size": "M", "size": "L"', "size"),
-    ('"id": "chassis"', '"id": "chassis", "id": "other"', "bodies[0].id"),
-    ('"motor": {"slot": 0,', '"motor": {"slot": 0, "slot": 3,', "joints[0].motor.slot"),
-    ('{"actions": [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]], "repeat": 256}',
-     '{"controller": "constant", "params": {"action": [0, 0, 0, 0, 0, 0], "action": [1, 0, 0, 0, 0, 0]}}',
-     "solution.params.action"),
-], ids=["top", "body", "motor", "params"])
+@pytest.mark.parametrize(
+    "old, new, field",
+    [
+        ('"size": "M"', '"size": "M", "size": "L"', "size"),
+        ('"id": "chassis"', '"id": "chassis", "id": "other"', "bodies[0].id"),
+        ('"motor": {"slot": 0,', '"motor": {"slot": 0, "slot": 3,', "joints[0].motor.slot"),
+        (
+            '{"actions": [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]], "repeat": 256}',
+            '{"controller": "constant", "params": {"action": [0, 0, 0, 0, 0, 0], "action": [1, 0, 0, 0, 0, 0]}}',
+            "solution.params.action",
+        ),
+    ],
+    ids=["top", "body", "motor", "params"],
+)
 def test_repeated_keys_are_rejected_with_their_path(old, new, field):
     text = EXAMPLE.read_text()
     assert old in text
@@ -215,9 +221,24 @@ def test_schema_agrees_with_the_loader():
     for path in LEVELS:
         assert not list(validator.iter_errors(json.loads(path.read_text()))), path
         assert not list(validator.iter_errors(lv.to_dict(lv.load(path))))
-    structural = [b for b in BROKEN if not any(w in b[2] for w in ("convex", "self-inter", "degenerate",
-                                                                   "no body", "is fixed", "needs at least one",
-                                                                   "duplicate", "at most 3", "lo <= 0"))]
+    structural = [
+        b
+        for b in BROKEN
+        if not any(
+            w in b[2]
+            for w in (
+                "convex",
+                "self-inter",
+                "degenerate",
+                "no body",
+                "is fixed",
+                "needs at least one",
+                "duplicate",
+                "at most 3",
+                "lo <= 0",
+            )
+        )
+    ]
     for where, value, message in structural:
         data = example_dict()
         _set(data, where, value)

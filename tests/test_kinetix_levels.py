@@ -9,7 +9,14 @@ import cicrl_bench.kinetix.controllers  # noqa: F401  (registers the scripted so
 from cicrl_bench.kinetix.level import EPISODE_STEPS, SIZE_CAPS, load
 from cicrl_bench.kinetix.physics import PhysicsProfile
 from cicrl_bench.kinetix.render import SymbolicFeatures
-from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation, replay_solution, run_policy, solution_policy
+from cicrl_bench.kinetix.simulator import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    Simulation,
+    replay_solution,
+    run_policy,
+    solution_policy,
+)
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 PATHS = sorted(LEVEL_DIR.glob("*.json"))

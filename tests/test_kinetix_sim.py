@@ -17,8 +17,16 @@ BOX = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]]
 
 
 def make_level(bodies, joints=(), thrusters=(), size="L"):
-    data = {"format": lv.FORMAT, "version": 1, "name": "t", "description": "test", "size": size,
-            "bodies": list(bodies), "joints": list(joints), "thrusters": list(thrusters)}
+    data = {
+        "format": lv.FORMAT,
+        "version": 1,
+        "name": "t",
+        "description": "test",
+        "size": size,
+        "bodies": list(bodies),
+        "joints": list(joints),
+        "thrusters": list(thrusters),
+    }
     return lv.loads(json.dumps(data), source="test")
 
 
@@ -40,8 +48,9 @@ def drop_onto(role):
         {"id": "block", "shape": "polygon", "vertices": BOX, "position": [2.5, 0.7], "fixed": True, "role": role},
     ]
     if role != "blue":
-        bodies.append({"id": "far", "shape": "circle", "radius": 0.2, "position": [4.5, 4.5], "fixed": True,
-                       "role": "blue"})
+        bodies.append(
+            {"id": "far", "shape": "circle", "radius": 0.2, "position": [4.5, 4.5], "fixed": True, "role": "blue"}
+        )
     return make_level(bodies)
 
 
@@ -114,13 +123,17 @@ def test_shipped_solutions_solve_their_levels(path):
 def test_thruster_lifts_its_body_and_scales_with_power():
     def rise(power):
         level = make_level(
-            [{"id": "rocket", "shape": "polygon", "vertices": BOX, "position": [2.5, 1.0], "role": "green"},
-             {"id": "goal", "shape": "circle", "radius": 0.2, "position": [0.5, 4.5], "fixed": True, "role": "blue"}],
-            thrusters=[{"body": "rocket", "position": [0, 0], "angle": math.pi / 2, "slot": 1, "power": power}])
+            [
+                {"id": "rocket", "shape": "polygon", "vertices": BOX, "position": [2.5, 1.0], "role": "green"},
+                {"id": "goal", "shape": "circle", "radius": 0.2, "position": [0.5, 4.5], "fixed": True, "role": "blue"},
+            ],
+            thrusters=[{"body": "rocket", "position": [0, 0], "angle": math.pi / 2, "slot": 1, "power": power}],
+        )
         sim = sim_of(level)
         for _ in range(20):
             sim.step([0, 0, 0, 0, 0, 1])
         return sim.bodies[0].position.y - 1.0
+
     assert rise(2.0) > 0.3 > rise(0.5)
 
 
@@ -133,8 +146,10 @@ def test_jointed_bodies_do_not_collide():
     ]
     free = sim_of(make_level(overlapping))
     assert interpenetrating_pairs(free) == [(0, 1), (1, 2)]
-    joints = [{"type": "revolute", "a": "a", "b": "b", "anchor": [2.15, 2.0]},
-              {"type": "fixed", "a": "b", "b": "c", "anchor": [2.45, 2.0]}]
+    joints = [
+        {"type": "revolute", "a": "a", "b": "b", "anchor": [2.15, 2.0]},
+        {"type": "fixed", "a": "b", "b": "c", "anchor": [2.45, 2.0]},
+    ]
     jointed = sim_of(make_level(overlapping, joints))
     assert interpenetrating_pairs(jointed) == []  # a and c are joined through b: no pair collides
     for _ in range(10):
@@ -146,8 +161,10 @@ def test_jointed_bodies_do_not_collide():
 def test_sampled_parameters_stay_inside_table4():
     rng = np.random.default_rng(0)
     draws = [ph.sample_physics(rng, 7) for _ in range(3000)]
-    g = {k: np.array([getattr(d.globals, k) for d in draws]) for k in
-         ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")}
+    g = {
+        k: np.array([getattr(d.globals, k) for d in draws])
+        for k in ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")
+    }
     ranges = {k: (a * s, b * s) for k, (_, a, b, s) in ph.TABLE4.items()}
     for name in ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction"):
         lo, hi = ranges[name]
@@ -176,9 +193,15 @@ def test_profile_objects_depend_only_on_seed_and_index():
 def test_drift_is_linear_between_start_and_end(alpha):
     p = ph.drift_physics(alpha)
     g = p.globals
-    got = {"gravity": g.gravity, "friction": g.base_friction, "motor_power": g.motor_power,
-           "restitution": p.restitution, "joint_stiffness": g.joint_stiffness, "motor_speed": g.motor_speed,
-           "thruster_power": g.thruster_power}
+    got = {
+        "gravity": g.gravity,
+        "friction": g.base_friction,
+        "motor_power": g.motor_power,
+        "restitution": p.restitution,
+        "joint_stiffness": g.joint_stiffness,
+        "motor_speed": g.motor_speed,
+        "thruster_power": g.thruster_power,
+    }
     assert set(got) == set(ph.DRIFT_PARAMETERS)
     for k, v in got.items():
         assert v == pytest.approx(ph.DRIFT_START[k] + alpha * (ph.DRIFT_END[k] - ph.DRIFT_START[k]))
@@ -204,12 +227,20 @@ def test_symbolic_space_covers_a_pivot_far_from_its_body_at_the_position_bound()
     from cicrl_bench.kinetix.simulator import POSITION_BOUNDS
 
     small = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
-    data = {"format": lv.FORMAT, "version": 1, "name": "t", "description": "test", "size": "S", "walls": [],
-            "bodies": [{"id": "a", "shape": "polygon", "vertices": small, "position": [5, 5], "role": "green"},
-                       {"id": "b", "shape": "polygon", "vertices": small, "position": [4.8, 4.8]},
-                       {"id": "goal", "shape": "circle", "radius": 0.2, "position": [2.5, 2.5], "fixed": True,
-                        "role": "blue"}],
-            "joints": [{"type": "revolute", "a": "a", "b": "b", "anchor": [-1, -1]}]}  # 6√2 m from a
+    data = {
+        "format": lv.FORMAT,
+        "version": 1,
+        "name": "t",
+        "description": "test",
+        "size": "S",
+        "walls": [],
+        "bodies": [
+            {"id": "a", "shape": "polygon", "vertices": small, "position": [5, 5], "role": "green"},
+            {"id": "b", "shape": "polygon", "vertices": small, "position": [4.8, 4.8]},
+            {"id": "goal", "shape": "circle", "radius": 0.2, "position": [2.5, 2.5], "fixed": True, "role": "blue"},
+        ],
+        "joints": [{"type": "revolute", "a": "a", "b": "b", "anchor": [-1, -1]}],
+    }  # 6√2 m from a
     level = lv.loads(json.dumps(data), source="test")
     sim = Simulation(level, ph.PhysicsProfile(ph.GlobalPhysics(gravity=0.0)))
     features = SymbolicFeatures(sim)
@@ -219,10 +250,12 @@ def test_symbolic_space_covers_a_pivot_far_from_its_body_at_the_position_bound()
     origin = (POSITION_BOUNDS[0] + 0.5, 2.5)
     for body in (a, b):
         dx, dy = body.position.x - 5.0, body.position.y - 5.0
-        body.position = (origin[0] + dx * math.cos(turn) - dy * math.sin(turn),
-                         origin[1] + dx * math.sin(turn) + dy * math.cos(turn))
+        body.position = (
+            origin[0] + dx * math.cos(turn) - dy * math.sin(turn),
+            origin[1] + dx * math.sin(turn) + dy * math.cos(turn),
+        )
         body.angle += turn
-    reward, done, success, extra = sim.step(ZERO)
+    _reward, done, _success, extra = sim.step(ZERO)
     assert extra == {} and not done
     obs = features.features()
     assert obs[MAX_BODIES * BODY_FEATURES + 1] < POSITION_BOUNDS[0] - 5 * math.sqrt(2)  # the pivot

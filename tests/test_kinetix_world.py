@@ -25,7 +25,7 @@ def test_shipped_level_runs_256_random_steps(path, obs_mode):
     obs = world.reset_world(world.make_dynamics({}, rng), rng)
     for _ in range(256):
         assert world.observation_space.contains(obs) and np.all(np.isfinite(obs))
-        obs, reward, done, success, extra = world.step_world(world.action_space.sample())
+        obs, reward, done, _success, _extra = world.step_world(world.action_space.sample())
         assert world.reward_range[0] <= reward <= world.reward_range[1]
         if done:
             obs = world.reset_world(world.make_dynamics({}, rng), rng)
@@ -43,8 +43,9 @@ def rollout_digest(obs_mode: str, seed: int) -> str:
         obs, done = world.reset_world(dyn, rng), False
         while not done:
             h.update(np.ascontiguousarray(obs).tobytes())
-            obs, reward, done, success, extra = world.step_world(rng.uniform(world.action_space.low,
-                                                                            world.action_space.high))
+            obs, reward, done, _success, _extra = world.step_world(
+                rng.uniform(world.action_space.low, world.action_space.high)
+            )
             h.update(np.float64(reward).tobytes())
     return h.hexdigest()
 
@@ -53,8 +54,10 @@ def test_same_seed_same_lifetime_bit_for_bit_across_processes():
     here = {mode: rollout_digest(mode, 7) for mode in ("pixels", "symbolic")}
     assert rollout_digest("symbolic", 7) == here["symbolic"]
     assert rollout_digest("symbolic", 8) != here["symbolic"]
-    code = ("import sys; sys.path.insert(0, 'tests'); from test_kinetix_world import rollout_digest; "
-            "print(rollout_digest('pixels', 7), rollout_digest('symbolic', 7))")
+    code = (
+        "import sys; sys.path.insert(0, 'tests'); from test_kinetix_world import rollout_digest; "
+        "print(rollout_digest('pixels', 7), rollout_digest('symbolic', 7))"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.split() == [here["pixels"], here["symbolic"]]
 
@@ -124,12 +127,21 @@ def test_render_and_spaces():
         world.render("ansi")
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"split": "val"}, "split"), ({"obs_mode": "rgb"}, "obs_mode"), ({"image_size": 8}, "image_size"),
-    ({"dense_reward": -1.0}, "dense_reward"), ({"substeps": 0}, "substeps"), ({"max_steps": 0}, "max_steps"),
-    ({"size": "XL"}, "size"), ({"level_every": 0}, "level_every"), ({"levels": ["no_such_level"]}, "levels"),
-    ({"levels": "example_car"}, "levels"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"split": "val"}, "split"),
+        ({"obs_mode": "rgb"}, "obs_mode"),
+        ({"image_size": 8}, "image_size"),
+        ({"dense_reward": -1.0}, "dense_reward"),
+        ({"substeps": 0}, "substeps"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"size": "XL"}, "size"),
+        ({"level_every": 0}, "level_every"),
+        ({"levels": ["no_such_level"]}, "levels"),
+        ({"levels": "example_car"}, "levels"),
+    ],
+)
 def test_bad_arguments_name_the_argument(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}: "):
         KinetixWorld(**kwargs)

@@ -1,11 +1,13 @@
 """The lifetime protocol: inner episodes, infos, in-context inputs, termination, seeding."""
 
+import itertools
+
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from support import ToyDomain
 
 from cicrl_bench.lifetime import LifetimeEnv
-from toy_domain import ToyDomain
 
 
 def run_lifetime(env, seed, policy=None):
@@ -47,7 +49,7 @@ def test_episode_start_prev_action_and_reward_carry_across_episodes():
     obs, _ = env.reset(seed=0)
     assert obs["episode_start"] == 1 and obs["prev_action"] == 4 and obs["prev_reward"][0] == 0.0
     good = env.dynamics
-    obs, reward, *_ = env.step(good)          # success ends the inner episode at once
+    obs, reward, *_ = env.step(good)  # success ends the inner episode at once
     assert reward == 1.0 and obs["episode_start"] == 1
     assert obs["prev_action"] == good and obs["prev_reward"][0] == 1.0
     obs, *_ = env.step((good + 1) % 4)
@@ -72,11 +74,11 @@ def test_switch_flag_marks_whole_first_episode_after_change_and_never_episode_ze
             by_episode.setdefault(info["episode_index"], set()).add((info["dynamics_id"], info["switch"]))
         ids = []
         for j in range(30):
-            (dyn, switch), = by_episode[j]        # one id and one flag for the whole episode
+            ((dyn, switch),) = by_episode[j]  # one id and one flag for the whole episode
             assert switch == (j > 0 and dyn != ids[-1])
             ids.append(dyn)
         # the observation flag agrees with the info (obs of step t belongs to the next step's episode)
-        for (obs, _, _, _info), (_, _, _, next_info) in zip(steps[:-1], steps[1:]):
+        for (obs, _, _, _info), (_, _, _, next_info) in itertools.pairwise(steps):
             assert obs["switch"] == int(next_info["switch"])
 
 

@@ -122,9 +122,7 @@ def test_agent_hurt_by_stale_context_has_negative_switch_resilience():
 
 def test_curves_by_episode():
     np.testing.assert_allclose(mean_return_by_episode(R_SWITCH), [2.0, 2.5, 1.5, 2.5])
-    np.testing.assert_allclose(
-        delta_by_episode(R_SWITCH, M_SWITCH), [0.25, -0.5, -2.25, 0.75]
-    )
+    np.testing.assert_allclose(delta_by_episode(R_SWITCH, M_SWITCH), [0.25, -0.5, -2.25, 0.75])
     np.testing.assert_allclose(
         delta_by_episode(R_SWITCH, M_SWITCH, baseline="zs"), np.array([2.0, 2.5, 1.5, 2.5]) - 2.4
     )

@@ -37,7 +37,13 @@ def test_installed_package_finds_its_levels(wheel, tmp_path):
         "import cicrl_bench, cicrl_bench.xland.splits as s; from cicrl_bench.resources import levels_dir; "
         "print(levels_dir()); print(len(s.load_test_split('small')))"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
-                         env={"PYTHONPATH": str(target), "PATH": ""}, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={"PYTHONPATH": str(target), "PATH": ""},
+        check=True,
+    )
     where, count = out.stdout.split()
     assert Path(where) == target / "cicrl_bench" / "levels" and int(count) == 64

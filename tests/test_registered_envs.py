@@ -1,6 +1,7 @@
 """Every registered ID: gymnasium and SB3 env checkers, string entry points, determinism across processes."""
 
 import hashlib
+import itertools
 import json
 import subprocess
 import sys
@@ -9,15 +10,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from support import gaps
 
 import cicrl_bench
-from test_schedules import gaps
 
 XLAND_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/XLand")]
 KINETIX_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/Kinetix")]
-CASES = [(i, {}) for i in XLAND_IDS] + [
-    (i, {"obs_mode": mode}) for i in KINETIX_IDS for mode in ("pixels", "symbolic")
-]
+CASES = [(i, {}) for i in XLAND_IDS] + [(i, {"obs_mode": mode}) for i in KINETIX_IDS for mode in ("pixels", "symbolic")]
 SHORT = {"episodes": 3}
 
 
@@ -31,7 +30,7 @@ def lifetime_digest(env_id: str, seed: int, kwargs: dict, max_steps: int = 600) 
         for key in sorted(obs):
             h.update(np.ascontiguousarray(obs[key]).tobytes())
         h.update(json.dumps(info, sort_keys=True, default=str).encode())
-        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        obs, reward, terminated, _truncated, info = env.step(env.action_space.sample())
         h.update(np.float64(reward).tobytes())
         if terminated:
             break
@@ -64,7 +63,9 @@ def test_make_with_module_prefix_needs_no_import():
     assert out.stdout.strip() == "ok"
 
 
-@pytest.mark.parametrize("env_id,kwargs", [("CICRL/XLand-NS-v0", {}), ("CICRL/Kinetix-NS-v0", {"obs_mode": "symbolic"})])
+@pytest.mark.parametrize(
+    "env_id,kwargs", [("CICRL/XLand-NS-v0", {}), ("CICRL/Kinetix-NS-v0", {"obs_mode": "symbolic"})]
+)
 def test_same_seed_same_lifetime_across_processes(env_id, kwargs):
     here = lifetime_digest(env_id, 5, kwargs)
     assert here == lifetime_digest(env_id, 5, kwargs)
@@ -80,7 +81,7 @@ def test_same_seed_same_lifetime_across_processes(env_id, kwargs):
 def test_async_vector_env_rebuilds_envs_from_the_registry():
     envs = gym.make_vec("CICRL/XLand-NS-v0", num_envs=2, vectorization_mode="async", episodes=2)
     try:
-        obs, info = envs.reset(seed=0)
+        obs, _info = envs.reset(seed=0)
         assert obs["obs"].shape[0] == 2
         envs.step(np.array([0, 1]))
     finally:
@@ -97,7 +98,9 @@ def test_unknown_kwargs_and_names_fail_clearly():
 
 
 @pytest.mark.parametrize(
-    "action", [[2, 0, 0, 0, 0, 0], [0, 0, 0, 0, -0.1, 0], [np.nan] * 6, [0] * 5], ids=["motor", "thruster", "nan", "shape"]
+    "action",
+    [[2, 0, 0, 0, 0, 0], [0, 0, 0, 0, -0.1, 0], [np.nan] * 6, [0] * 5],
+    ids=["motor", "thruster", "nan", "shape"],
 )
 def test_kinetix_actions_outside_the_box_are_rejected_not_clipped(action):
     env = gym.make("CICRL/Kinetix-NS-v0", obs_mode="symbolic", episodes=2)
@@ -114,7 +117,8 @@ def test_xland_action_outside_discrete_space_is_rejected():
 
 
 @pytest.mark.parametrize(
-    "env_id,mode", [("CICRL/XLand-NS-v0", "rgb_array"), ("CICRL/XLand-NS-v0", "ansi"), ("CICRL/Kinetix-NS-v0", "rgb_array")]
+    "env_id,mode",
+    [("CICRL/XLand-NS-v0", "rgb_array"), ("CICRL/XLand-NS-v0", "ansi"), ("CICRL/Kinetix-NS-v0", "rgb_array")],
 )
 def test_render_modes_pass_the_checker_and_render_frames(env_id, mode):
     env = gym.make(env_id, episodes=2, render_mode=mode)
@@ -138,7 +142,7 @@ def switch_gaps_and_ids(env_id, lifetimes, episodes=30, **kwargs):
             _, _, terminated, _, info = env.step(0)
             ids.append(info["dynamics_id"])
             switches.append(info["switch"])
-        assert switches == [False] + [a != b for a, b in zip(ids, ids[1:])]
+        assert switches == [False] + [a != b for a, b in itertools.pairwise(ids)]
         runs.append(ids)
     return runs
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from support import gaps
 
 from cicrl_bench import schedules as S
 
@@ -12,27 +13,15 @@ def keys(schedule, episodes=25, seed=0):
     return [p.key for p in S.make_schedule(schedule).plan(episodes, np.random.default_rng(seed))]
 
 
-def gaps(ks):
-    """Lengths of the phases of a key sequence (the last one may be cut by the lifetime end)."""
-    out, run = [], 1
-    for a, b in zip(ks, ks[1:]):
-        if a == b:
-            run += 1
-        else:
-            out.append(run)
-            run = 1
-    return out
-
-
 def test_random_switching_gaps_lie_in_1_to_10_and_cover_it():
     seen = []
     for seed in range(400):
         ks = keys("random", 60, seed)
         seen += gaps(ks)
-        assert ks == sorted(ks)                       # each phase is new dynamics
+        assert ks == sorted(ks)  # each phase is new dynamics
     assert set(seen) == set(range(1, 11))
     counts = np.bincount(seen, minlength=11)[1:]
-    assert counts.min() > 0.6 * counts.mean()        # roughly uniform
+    assert counts.min() > 0.6 * counts.mean()  # roughly uniform
 
 
 def test_static_never_changes_dr_always_changes_fixed_is_regular():

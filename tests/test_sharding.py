@@ -6,7 +6,7 @@ import multiprocessing
 import numpy as np
 import pytest
 from gymnasium import spaces
-from test_evaluation import TINY_MODULE_ID, context_policy
+from support import TINY_MODULE_ID, context_policy
 
 from cicrl_bench.evaluation import CallableAgent, RandomAgent, evaluate
 from cicrl_bench.evaluation.runner import shard_bounds
@@ -26,8 +26,12 @@ def test_shard_bounds_are_contiguous_and_cover_every_lifetime():
 @pytest.fixture(scope="module")
 def serial():
     return {
-        "random": evaluate(RandomAgent(spaces.Discrete(3)), TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, progress=False),
-        "context": evaluate(CallableAgent(context_policy), TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, progress=False),
+        "random": evaluate(
+            RandomAgent(spaces.Discrete(3)), TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, progress=False
+        ),
+        "context": evaluate(
+            CallableAgent(context_policy), TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, progress=False
+        ),
     }
 
 
@@ -41,7 +45,14 @@ def test_process_pool_matches_serial(serial):
     with cf.ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
         for name, agent in _agents().items():
             sharded = evaluate(
-                agent, TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, num_envs=2, executor=pool, shards=3, progress=False
+                agent,
+                TINY_MODULE_ID,
+                num_lifetimes=LIFETIMES,
+                seed=4,
+                num_envs=2,
+                executor=pool,
+                shards=3,
+                progress=False,
             )
             assert sharded == serial[name]
             np.testing.assert_array_equal(sharded.returns, serial[name].returns)
@@ -49,7 +60,9 @@ def test_process_pool_matches_serial(serial):
 
 def test_thread_pool_with_default_shards_matches_serial(serial):
     with cf.ThreadPoolExecutor(max_workers=2) as pool:
-        sharded = evaluate(_agents()["random"], TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, executor=pool, progress=False)
+        sharded = evaluate(
+            _agents()["random"], TINY_MODULE_ID, num_lifetimes=LIFETIMES, seed=4, executor=pool, progress=False
+        )
     assert sharded == serial["random"]
 
 
@@ -60,9 +73,10 @@ def test_too_many_shards_is_an_error():
 
 def test_dask_distributed_matches_serial(serial):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         sharded = evaluate(
             _agents()["context"],
             TINY_MODULE_ID,

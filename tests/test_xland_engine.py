@@ -32,8 +32,13 @@ def make_world(pos, direction, *, goal=(0, 0, 0, 0, 0), rules=(), objects=None, 
     for i, rule in enumerate(rules):
         rule_arr[0, i] = rule
     state = engine.reset(
-        grid[None], np.array([goal], dtype=np.uint8), rule_arr, np.zeros((1, 1, 2), np.uint8),
-        np.array([0]), np.zeros((1, size * size)), np.array([direction]),
+        grid[None],
+        np.array([goal], dtype=np.uint8),
+        rule_arr,
+        np.zeros((1, 1, 2), np.uint8),
+        np.array([0]),
+        np.zeros((1, size * size)),
+        np.array([direction]),
     )
     for (y, x), tile in (objects or {}).items():
         state.grid[0, y, x] = tile
@@ -53,7 +58,9 @@ def cell(state, y, x):
 
 # --- actions ----------------------------------------------------------------------------------
 def test_forward_moves_onto_walkable_cells_only():
-    state = make_world((3, 3), UP, objects={(1, 3): RED_BALL, (3, 4): (C.GOAL, C.GREEN), (4, 3): (C.DOOR_CLOSED, C.RED)})
+    state = make_world(
+        (3, 3), UP, objects={(1, 3): RED_BALL, (3, 4): (C.GOAL, C.GREEN), (4, 3): (C.DOOR_CLOSED, C.RED)}
+    )
     act(state, FWD)
     assert tuple(state.agent_pos[0]) == (2, 3)
     act(state, FWD)  # a ball blocks
@@ -250,8 +257,13 @@ def stack_worlds(worlds):
     """One batch holding copies of the single worlds ``worlds`` (of one size), rule slots padded."""
     n, cells = len(worlds), worlds[0].grid[0, ..., 0].size
     batch = engine.reset(
-        np.repeat(worlds[0].grid, n, axis=0), np.zeros((n, 5), np.uint8), np.zeros((n, 1, 7), np.uint8),
-        np.zeros((n, 1, 2), np.uint8), np.zeros(n, np.int64), np.zeros((n, cells)), np.zeros(n, np.int64),
+        np.repeat(worlds[0].grid, n, axis=0),
+        np.zeros((n, 5), np.uint8),
+        np.zeros((n, 1, 7), np.uint8),
+        np.zeros((n, 1, 2), np.uint8),
+        np.zeros(n, np.int64),
+        np.zeros((n, cells)),
+        np.zeros(n, np.int64),
     )
     for i, world in enumerate(worlds):
         batch.assign(np.array([i]), world)
@@ -441,8 +453,13 @@ def _reset(layout, rulesets, rngs):
     draws = [engine.draw_episode(layout, rng) for rng in rngs]
     goals, rules, tiles, counts = engine.stack_rulesets(rulesets)
     return engine.reset(
-        np.stack([d[0] for d in draws]), goals, rules, tiles, counts,
-        np.stack([d[1] for d in draws]), np.array([d[2] for d in draws]),
+        np.stack([d[0] for d in draws]),
+        goals,
+        rules,
+        tiles,
+        counts,
+        np.stack([d[1] for d in draws]),
+        np.array([d[2] for d in draws]),
     )
 
 
@@ -475,11 +492,25 @@ def test_reset_rejects_too_many_objects_and_unknown_ids():
     grid, keys, direction = engine.draw_episode(layout, np.random.default_rng(0))
     tiles, counts = np.zeros((1, 1, 2), np.uint8), np.array([0])
     with pytest.raises(ValueError, match="goal id 15"):
-        engine.reset(grid[None], np.array([[15, 0, 0, 0, 0]], np.uint8), np.zeros((1, 1, 7), np.uint8),
-                     tiles, counts, keys[None], np.array([direction]))
+        engine.reset(
+            grid[None],
+            np.array([[15, 0, 0, 0, 0]], np.uint8),
+            np.zeros((1, 1, 7), np.uint8),
+            tiles,
+            counts,
+            keys[None],
+            np.array([direction]),
+        )
     with pytest.raises(ValueError, match="rule id 12"):
-        engine.reset(grid[None], np.zeros((1, 5), np.uint8), np.array([[[12, 0, 0, 0, 0, 0, 0]]], np.uint8),
-                     tiles, counts, keys[None], np.array([direction]))
+        engine.reset(
+            grid[None],
+            np.zeros((1, 5), np.uint8),
+            np.array([[[12, 0, 0, 0, 0, 0, 0]]], np.uint8),
+            tiles,
+            counts,
+            keys[None],
+            np.array([direction]),
+        )
 
 
 # --- layouts ----------------------------------------------------------------------------------
@@ -524,18 +555,39 @@ def test_layout_names_and_sizes():
 def _rulesets_for_batching() -> list[Ruleset]:
     sq, pyr, key = BLUE_SQUARE, GREEN_PYR, YELLOW_KEY
     return [
-        Ruleset(goal=(C.GOAL_AGENT_HOLD, *RED_BALL, 0, 0), rules=[(C.RULE_AGENT_HOLD, *sq, 0, 0, *RED_BALL)], init_tiles=[sq]),
-        Ruleset(goal=(C.GOAL_TILE_NEAR, *key, *sq), rules=[(C.RULE_TILE_NEAR, *sq, *pyr, *key)], init_tiles=[sq, pyr, sq]),
-        Ruleset(goal=(C.GOAL_AGENT_NEAR, *RED_BALL, 0, 0), rules=[(C.RULE_AGENT_NEAR, *pyr, 0, 0, *RED_BALL),
-                (C.RULE_AGENT_NEAR_LEFT, *sq, 0, 0, *pyr)], init_tiles=[sq, sq, pyr]),
+        Ruleset(
+            goal=(C.GOAL_AGENT_HOLD, *RED_BALL, 0, 0),
+            rules=[(C.RULE_AGENT_HOLD, *sq, 0, 0, *RED_BALL)],
+            init_tiles=[sq],
+        ),
+        Ruleset(
+            goal=(C.GOAL_TILE_NEAR, *key, *sq), rules=[(C.RULE_TILE_NEAR, *sq, *pyr, *key)], init_tiles=[sq, pyr, sq]
+        ),
+        Ruleset(
+            goal=(C.GOAL_AGENT_NEAR, *RED_BALL, 0, 0),
+            rules=[(C.RULE_AGENT_NEAR, *pyr, 0, 0, *RED_BALL), (C.RULE_AGENT_NEAR_LEFT, *sq, 0, 0, *pyr)],
+            init_tiles=[sq, sq, pyr],
+        ),
         Ruleset(goal=(C.GOAL_TILE_NEAR_DOWN, *sq, *pyr), rules=[], init_tiles=[sq, pyr, RED_BALL, key]),
-        Ruleset(goal=(C.GOAL_AGENT_NEAR_UP, *key, 0, 0), rules=[(C.RULE_TILE_NEAR_RIGHT, *sq, *pyr, *key),
-                (C.RULE_TILE_NEAR_UP, *pyr, *sq, *key), (C.RULE_AGENT_HOLD, *RED_BALL, 0, 0, *sq)],
-                init_tiles=[sq, pyr, RED_BALL]),
-        Ruleset(goal=(C.GOAL_AGENT_ON_TILE, C.GOAL, C.GREEN, 0, 0), rules=[(C.RULE_AGENT_NEAR_DOWN, *sq, 0, 0, C.GOAL, C.GREEN)],
-                init_tiles=[sq, sq, sq]),
-        Ruleset(goal=(C.GOAL_TILE_NEAR_LEFT, *sq, *RED_BALL), rules=[(C.RULE_TILE_NEAR_DOWN, *RED_BALL, *pyr, *sq)],
-                init_tiles=[RED_BALL, pyr, pyr]),
+        Ruleset(
+            goal=(C.GOAL_AGENT_NEAR_UP, *key, 0, 0),
+            rules=[
+                (C.RULE_TILE_NEAR_RIGHT, *sq, *pyr, *key),
+                (C.RULE_TILE_NEAR_UP, *pyr, *sq, *key),
+                (C.RULE_AGENT_HOLD, *RED_BALL, 0, 0, *sq),
+            ],
+            init_tiles=[sq, pyr, RED_BALL],
+        ),
+        Ruleset(
+            goal=(C.GOAL_AGENT_ON_TILE, C.GOAL, C.GREEN, 0, 0),
+            rules=[(C.RULE_AGENT_NEAR_DOWN, *sq, 0, 0, C.GOAL, C.GREEN)],
+            init_tiles=[sq, sq, sq],
+        ),
+        Ruleset(
+            goal=(C.GOAL_TILE_NEAR_LEFT, *sq, *RED_BALL),
+            rules=[(C.RULE_TILE_NEAR_DOWN, *RED_BALL, *pyr, *sq)],
+            init_tiles=[RED_BALL, pyr, pyr],
+        ),
     ]
 
 

@@ -16,8 +16,10 @@ GOAL_IDS = {1, 3, 4, 7, 8, 9, 10, 11, 12, 13, 14}
 # red ball next to blue key; picking a green square makes a yellow star; pyramid + star -> key
 HAND = Ruleset(
     goal=(C.GOAL_TILE_NEAR, C.BALL, C.RED, C.KEY, C.BLUE),
-    rules=((C.RULE_AGENT_HOLD, C.SQUARE, C.GREEN, 0, 0, C.STAR, C.YELLOW),
-           (C.RULE_TILE_NEAR, C.PYRAMID, C.PURPLE, C.STAR, C.YELLOW, C.KEY, C.BLUE)),
+    rules=(
+        (C.RULE_AGENT_HOLD, C.SQUARE, C.GREEN, 0, 0, C.STAR, C.YELLOW),
+        (C.RULE_TILE_NEAR, C.PYRAMID, C.PURPLE, C.STAR, C.YELLOW, C.KEY, C.BLUE),
+    ),
     init_tiles=((C.BALL, C.RED), (C.SQUARE, C.GREEN), (C.PYRAMID, C.PURPLE)),
     depth=1,
 )

@@ -30,8 +30,10 @@ def test_oracle_solves_a_hand_built_chain():
     # then put the red ball next to the key
     rs = Ruleset(
         goal=(C.GOAL_TILE_NEAR, C.BALL, C.RED, C.KEY, C.BLUE),
-        rules=((C.RULE_AGENT_HOLD, C.SQUARE, C.GREEN, 0, 0, C.STAR, C.YELLOW),
-               (C.RULE_TILE_NEAR, C.PYRAMID, C.PURPLE, C.STAR, C.YELLOW, C.KEY, C.BLUE)),
+        rules=(
+            (C.RULE_AGENT_HOLD, C.SQUARE, C.GREEN, 0, 0, C.STAR, C.YELLOW),
+            (C.RULE_TILE_NEAR, C.PYRAMID, C.PURPLE, C.STAR, C.YELLOW, C.KEY, C.BLUE),
+        ),
         init_tiles=((C.BALL, C.RED), (C.SQUARE, C.GREEN), (C.PYRAMID, C.PURPLE)),
     )
     world = XLandWorld(preset="small")

@@ -19,8 +19,19 @@ KEY = (C.KEY, C.YELLOW)
 RED_KEY = (C.KEY, C.RED)  # opens no door of this module's worlds
 FLOOR = (C.FLOOR, C.BLACK)
 EMPTY = (C.EMPTY, C.EMPTY)
-CELL_TILES = [FLOOR] * 6 + [A, A, B, B, KEY, (C.WALL, C.GREY), (C.DOOR_CLOSED, C.RED), (C.DOOR_LOCKED, C.YELLOW),
-                            (C.DOOR_OPEN, C.RED), (C.GOAL, C.GREEN), EMPTY]
+CELL_TILES = [FLOOR] * 6 + [
+    A,
+    A,
+    B,
+    B,
+    KEY,
+    (C.WALL, C.GREY),
+    (C.DOOR_CLOSED, C.RED),
+    (C.DOOR_LOCKED, C.YELLOW),
+    (C.DOOR_OPEN, C.RED),
+    (C.GOAL, C.GREEN),
+    EMPTY,
+]
 POCKETS = [EMPTY, A, B, KEY, RED_KEY]
 # pick up / put down / forward get extra weight: they are what rules and goals react to
 ACTION_P = np.array([3, 1, 1, 2, 2, 1], dtype=float) / 10
@@ -99,8 +110,13 @@ def _random_world(rng, goal, rules, *, walls: bool, size: int = 6) -> engine.XLa
     for slot, rule in enumerate(rules):
         rule_arr[0, slot] = rule
     state = engine.reset(
-        grid[None], np.array([goal], dtype=np.uint8), rule_arr, np.zeros((1, 1, 2), np.uint8), np.array([0]),
-        np.zeros((1, size * size)), np.array([rng.integers(4)]),
+        grid[None],
+        np.array([goal], dtype=np.uint8),
+        rule_arr,
+        np.zeros((1, 1, 2), np.uint8),
+        np.array([0]),
+        np.zeros((1, size * size)),
+        np.array([rng.integers(4)]),
     )
     lo, hi = (1, size - 1) if walls else (0, size)
     state.agent_pos[0] = rng.integers(lo, hi, size=2)
@@ -169,9 +185,17 @@ def test_every_goal_kind_matches_the_engine(goal):
 
 
 # targets off the 6x6 map; (2, 10) would wrap onto cell (3, 0) of a naively indexed padded grid
-@pytest.mark.parametrize("goal", [(C.GOAL_TILE_ON_POSITION, *A, 6, 1), (C.GOAL_TILE_ON_POSITION, *A, 2, 10),
-                                  (C.GOAL_TILE_ON_POSITION, *A, 250, 1), (C.GOAL_AGENT_ON_POSITION, 2, 10, 0, 0),
-                                  (C.GOAL_AGENT_ON_POSITION, 200, 200, 0, 0), (C.GOAL_EMPTY, 0, 0, 0, 0)])
+@pytest.mark.parametrize(
+    "goal",
+    [
+        (C.GOAL_TILE_ON_POSITION, *A, 6, 1),
+        (C.GOAL_TILE_ON_POSITION, *A, 2, 10),
+        (C.GOAL_TILE_ON_POSITION, *A, 250, 1),
+        (C.GOAL_AGENT_ON_POSITION, 2, 10, 0, 0),
+        (C.GOAL_AGENT_ON_POSITION, 200, 200, 0, 0),
+        (C.GOAL_EMPTY, 0, 0, 0, 0),
+    ],
+)
 def test_goals_that_cannot_hold_never_succeed(goal):
     assert _fuzz(goal, [], np.random.default_rng(7), worlds=60)[0] == 0
 
@@ -185,12 +209,14 @@ def test_step_limit_reward_and_later_steps_match_the_engine():
         world = _twin(state, 5, max_steps)
         offsets = engine.view_offsets(5)
         for t in range(12):  # past the limit too: the counter keeps going, as in the engine
-            reward, done, success = _step_both(state, world, int(rng.integers(6)), max_steps, offsets, f"t{t}")
+            _reward, done, success = _step_both(state, world, int(rng.integers(6)), max_steps, offsets, f"t{t}")
             assert success and done
 
 
 # --- XLandWorld on top of it -----------------------------------------------------------------
-@pytest.mark.parametrize(("preset", "layout", "view_size"), [("trivial", "R1", 5), ("high", "R9", 7), ("small", "R4-13x13", 3)])
+@pytest.mark.parametrize(
+    ("preset", "layout", "view_size"), [("trivial", "R1", 5), ("high", "R9", 7), ("small", "R4-13x13", 3)]
+)
 def test_xland_world_steps_like_the_batched_engine(preset, layout, view_size):
     world = XLandWorld(preset=preset, layout=layout, view_size=view_size, max_steps=50)
     ref_layout, offsets = get_layout(layout), engine.view_offsets(view_size)

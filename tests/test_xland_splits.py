@@ -37,7 +37,7 @@ def test_split_is_what_the_script_makes():
     from scripts.make_xland_test_split import make_split
 
     doc = make_split("small", 64, SEED)
-    assert [r for r in doc["rulesets"]] == [rs.to_dict() for rs in splits.load_test_split("small")]
+    assert list(doc["rulesets"]) == [rs.to_dict() for rs in splits.load_test_split("small")]
 
 
 def test_test_uids_cover_all_presets():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cicrl_bench.xland import constants as C
-from cicrl_bench.xland.ruleset import Ruleset
 from cicrl_bench.xland import splits
+from cicrl_bench.xland.ruleset import Ruleset
 from cicrl_bench.xland.world import XLandWorld
 
 HOLD_BALL = Ruleset(goal=(C.GOAL_AGENT_HOLD, C.BALL, C.RED, 0, 0), rules=(), init_tiles=((C.BALL, C.RED),))
@@ -95,8 +95,13 @@ def test_cosmetic_recolourings_in_train_never_serve_a_test_ruleset(monkeypatch):
 
 @pytest.mark.parametrize(
     ("params", "name"),
-    [({"speed": 1}, "speed"), ({"depth": 4}, "depth"), ({"depth": True}, "depth"), ({"cosmetic": -1}, "cosmetic"),
-     ({"depth": 1, "cosmetic": 1}, "depth")],
+    [
+        ({"speed": 1}, "speed"),
+        ({"depth": 4}, "depth"),
+        ({"depth": True}, "depth"),
+        ({"cosmetic": -1}, "cosmetic"),
+        ({"depth": 1, "cosmetic": 1}, "depth"),
+    ],
 )
 def test_bad_dynamics_params(params, name):
     world = XLandWorld()

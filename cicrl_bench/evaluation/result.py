@@ -55,7 +55,9 @@ def _record(values: Iterable[Any]) -> EpisodeRecord:
             ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
             ok = ok and math.isfinite(v)
         if not ok:
-            raise ValueError(f"record field {name!r} must be a {'finite float' if kind is float else kind.__name__}, got {v!r}")
+            raise ValueError(
+                f"record field {name!r} must be a {'finite float' if kind is float else kind.__name__}, got {v!r}"
+            )
         out.append(kind(v))
     return EpisodeRecord(*out)
 
@@ -72,8 +74,7 @@ def _matrices(records: list[EpisodeRecord], num_lifetimes: int) -> dict[str, np.
     for k, recs in enumerate(by_lifetime):
         if [r.episode for r in recs] != list(range(episodes)):
             raise ValueError(
-                f"lifetime {k} has episodes {[r.episode for r in recs]}, expected 0..{episodes - 1} "
-                f"like lifetime 0"
+                f"lifetime {k} has episodes {[r.episode for r in recs]}, expected 0..{episodes - 1} like lifetime 0"
             )
 
     def mat(field: str, dtype) -> np.ndarray:

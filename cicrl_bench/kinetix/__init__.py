@@ -8,4 +8,4 @@ training levels) and :mod:`~cicrl_bench.kinetix.world` (the domain the lifetime 
 """
 
 # Registers the scripted controllers that some shipped levels name as their solution.
-from cicrl_bench.kinetix import controllers as _controllers  # noqa: E402,F401
+from cicrl_bench.kinetix import controllers as _controllers  # noqa: F401

@@ -39,13 +39,14 @@ import numpy as np
 from cicrl_bench.kinetix.level import NUM_MOTOR_SLOTS, NUM_THRUSTER_SLOTS
 from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation, register_controller
 
-__all__ = ["balance_pole", "hover", "follow_path"]
+__all__ = ["balance_pole", "follow_path", "hover"]
 
 Policy = Callable[[Simulation], np.ndarray]
 
 
-def _number(params: Mapping, key: str, default: float | None = None, lo: float | None = None,
-            hi: float | None = None) -> float:
+def _number(
+    params: Mapping, key: str, default: float | None = None, lo: float | None = None, hi: float | None = None
+) -> float:
     if key not in params:
         if default is None:
             raise ValueError(f"solution.params.{key}: missing required parameter")

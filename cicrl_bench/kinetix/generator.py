@@ -81,8 +81,9 @@ class _Builder:
         self.thrusters: list[Thruster] = []
         self.parent: list[int] = []
         self.space = pymunk.Space()
-        floor = pymunk.Poly(self.space.static_body,
-                            [(-1, -1), (WORLD_SIZE + 1, -1), (WORLD_SIZE + 1, FLOOR_TOP), (-1, FLOOR_TOP)])
+        floor = pymunk.Poly(
+            self.space.static_body, [(-1, -1), (WORLD_SIZE + 1, -1), (WORLD_SIZE + 1, FLOOR_TOP), (-1, FLOOR_TOP)]
+        )
         self.space.add(floor)
         self.owner: dict[pymunk.Shape, int] = {floor: -1}
 
@@ -135,9 +136,18 @@ class _Builder:
             pos = (float(rng.uniform(x0, max(x0, x1))), float(rng.uniform(y0, max(y0, y1))))
             angle = float(rng.uniform(0, 2 * math.pi))
             if self.free(vertices, radius, pos, angle, None):
-                return self.add_body(Body(id=f"b{len(self.bodies)}", shape="circle" if radius else "polygon",
-                                          position=pos, vertices=vertices, radius=radius, angle=angle,
-                                          fixed=fixed, role=role))
+                return self.add_body(
+                    Body(
+                        id=f"b{len(self.bodies)}",
+                        shape="circle" if radius else "polygon",
+                        position=pos,
+                        vertices=vertices,
+                        radius=radius,
+                        angle=angle,
+                        fixed=fixed,
+                        role=role,
+                    )
+                )
         return None
 
     def connected_shape(self, *, revolute: bool, motor: bool) -> bool:
@@ -167,14 +177,27 @@ class _Builder:
                 continue
             if not self.free(vertices, radius, pos, angle, t):
                 continue
-            i = self.add_body(Body(id=f"b{len(self.bodies)}", shape="circle" if radius else "polygon",
-                                   position=pos, vertices=vertices, radius=radius, angle=angle, role=role), t)
+            i = self.add_body(
+                Body(
+                    id=f"b{len(self.bodies)}",
+                    shape="circle" if radius else "polygon",
+                    position=pos,
+                    vertices=vertices,
+                    radius=radius,
+                    angle=angle,
+                    role=role,
+                ),
+                t,
+            )
             if revolute:
                 m = None
                 if motor or rng.random() < 0.5:
                     sign = 1.0 if rng.random() < 0.5 else -1.0
-                    m = Motor(slot=int(rng.integers(NUM_MOTOR_SLOTS)), speed=sign * float(rng.uniform(0.5, 2.0)),
-                              power=float(rng.uniform(0.5, 2.0)))
+                    m = Motor(
+                        slot=int(rng.integers(NUM_MOTOR_SLOTS)),
+                        speed=sign * float(rng.uniform(0.5, 2.0)),
+                        power=float(rng.uniform(0.5, 2.0)),
+                    )
                 limits = None
                 if vertices is not None and target.vertices is not None and rng.random() < 0.2:
                     limits = (-float(rng.uniform(0.1, math.pi / 2)), float(rng.uniform(0.1, math.pi / 2)))
@@ -190,9 +213,15 @@ class _Builder:
         if not movable:
             return False
         b = movable[int(rng.integers(len(movable)))]
-        self.thrusters.append(Thruster(body=b.id, position=_local_point(rng, b.vertices, b.radius),
-                                       slot=int(rng.integers(NUM_THRUSTER_SLOTS)),
-                                       angle=float(rng.uniform(0, 2 * math.pi)), power=float(rng.uniform(0.5, 2.5))))
+        self.thrusters.append(
+            Thruster(
+                body=b.id,
+                position=_local_point(rng, b.vertices, b.radius),
+                slot=int(rng.integers(NUM_THRUSTER_SLOTS)),
+                angle=float(rng.uniform(0, 2 * math.pi)),
+                power=float(rng.uniform(0.5, 2.5)),
+            )
+        )
         return True
 
 
@@ -223,8 +252,14 @@ def _grow(rng: np.random.Generator, size: str) -> Level | None:
     if rng.random() < 0.5:
         swap = {"green": "blue", "blue": "green"}
         bodies = [dataclasses.replace(b, role=swap.get(b.role, b.role)) for b in bodies]
-    return Level(name=f"procedural_{size}", description=f"Procedurally generated {size} training level.",
-                 size=size, bodies=tuple(bodies), joints=tuple(g.joints), thrusters=tuple(g.thrusters))
+    return Level(
+        name=f"procedural_{size}",
+        description=f"Procedurally generated {size} training level.",
+        size=size,
+        bodies=tuple(bodies),
+        joints=tuple(g.joints),
+        thrusters=tuple(g.thrusters),
+    )
 
 
 def interpenetrating_pairs(sim: Simulation) -> list[tuple[int, int]]:
@@ -243,8 +278,9 @@ def interpenetrating_pairs(sim: Simulation) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
-def generate_level(rng: np.random.Generator, size: str = "M", *, noop_steps: int = EPISODE_STEPS,
-                   max_attempts: int = 100) -> Level:
+def generate_level(
+    rng: np.random.Generator, size: str = "M", *, noop_steps: int = EPISODE_STEPS, max_attempts: int = 100
+) -> Level:
     """A random valid level of size class ``size`` that doing nothing does not solve."""
     if size not in SIZE_CAPS:
         raise ValueError(f"size: must be one of {', '.join(map(repr, SIZE_CAPS))}, got {size!r}")

@@ -107,28 +107,28 @@ from typing import Any
 from cicrl_bench.kinetix.physics import GlobalPhysics
 
 __all__ = [
-    "FORMAT",
-    "VERSION",
-    "WORLD_SIZE",
+    "EPISODE_STEPS",
     "FLOOR_TOP",
+    "FORMAT",
     "ROLES",
     "SIZE_CAPS",
+    "VERSION",
     "WALLS",
-    "EPISODE_STEPS",
-    "LevelError",
+    "WORLD_SIZE",
     "Body",
-    "Motor",
     "Joint",
-    "Thruster",
-    "Solution",
     "Level",
+    "LevelError",
+    "Motor",
+    "Solution",
+    "Thruster",
+    "dumps",
     "load",
     "loads",
+    "polygon_area",
     "save",
-    "dumps",
     "to_dict",
     "validate",
-    "polygon_area",
 ]
 
 FORMAT = "cicrl-kinetix-level"
@@ -220,7 +220,7 @@ class Level:
     joints: tuple[Joint, ...] = ()
     thrusters: tuple[Thruster, ...] = ()
     walls: tuple[str, ...] = WALLS
-    physics: GlobalPhysics = GlobalPhysics()
+    physics: GlobalPhysics = field(default_factory=GlobalPhysics)
     solution: Solution | None = None
 
     def body_index(self, body_id: str) -> int:
@@ -263,8 +263,10 @@ class _Checker:
 
     def finite(self, value, path):
         if not _finite(value):
-            self.fail(path, f"must be finite, got {value!r}" if isinstance(value, float) else
-                      f"must be finite, got {_kind(value)}")
+            self.fail(
+                path,
+                f"must be finite, got {value!r}" if isinstance(value, float) else f"must be finite, got {_kind(value)}",
+            )
 
     def number(self, value, path, *, lo=None, hi=None, lo_open=False, nonzero=False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -417,8 +419,12 @@ def _parse_physics(c: _Checker, value, path) -> GlobalPhysics:
 
 
 def _parse_body(c: _Checker, value, path) -> Body:
-    c.obj(value, path, ("id", "shape", "position"), ("vertices", "radius", "angle", "density", "friction",
-                                                      "restitution", "fixed", "role"))
+    c.obj(
+        value,
+        path,
+        ("id", "shape", "position"),
+        ("vertices", "radius", "angle", "density", "friction", "restitution", "fixed", "role"),
+    )
     body_id = c.string(value["id"], f"{path}.id", pattern=_NAME)
     shape = c.string(value["shape"], f"{path}.shape", choices=("polygon", "circle"))
     vertices = radius = None
@@ -527,9 +533,12 @@ def _parse_solution(c: _Checker, value, path) -> Solution:
         for i, a in enumerate(items):
             ap = f"{path}.actions[{i}]"
             row = c.array(a, ap, min_len=6, max_len=6)
-            actions.append(tuple(
-                c.number(v, f"{ap}[{j}]", lo=-1.0 if j < NUM_MOTOR_SLOTS else 0.0, hi=1.0) for j, v in enumerate(row)
-            ))
+            actions.append(
+                tuple(
+                    c.number(v, f"{ap}[{j}]", lo=-1.0 if j < NUM_MOTOR_SLOTS else 0.0, hi=1.0)
+                    for j, v in enumerate(row)
+                )
+            )
         return Solution(actions=tuple(actions), repeat=repeat)
     if "repeat" in value:
         c.fail(f"{path}.repeat", "only allowed with 'actions'")
@@ -580,8 +589,12 @@ def joint_components(n: int, pairs) -> list[int]:
 
 def _from_dict(data, source: str) -> Level:
     c = _Checker(source)
-    c.obj(data, "", ("format", "version", "name", "description", "size", "bodies"),
-          ("walls", "physics", "joints", "thrusters", "solution"))
+    c.obj(
+        data,
+        "",
+        ("format", "version", "name", "description", "size", "bodies"),
+        ("walls", "physics", "joints", "thrusters", "solution"),
+    )
     if data["format"] != FORMAT:
         c.fail("format", f"must be {FORMAT!r}, got {data['format']!r}")
     if isinstance(data["version"], bool) or data["version"] != VERSION:
@@ -593,8 +606,10 @@ def _from_dict(data, source: str) -> Level:
     size = c.string(data["size"], "size", choices=tuple(SIZE_CAPS))
     max_bodies, max_joints, max_thrusters = SIZE_CAPS[size]
 
-    walls = tuple(c.string(w, f"walls[{i}]", choices=WALLS)
-                  for i, w in enumerate(c.array(data.get("walls", list(WALLS)), "walls", max_len=len(WALLS))))
+    walls = tuple(
+        c.string(w, f"walls[{i}]", choices=WALLS)
+        for i, w in enumerate(c.array(data.get("walls", list(WALLS)), "walls", max_len=len(WALLS)))
+    )
     if len(set(walls)) != len(walls):
         c.fail("walls", f"repeated entry in {list(walls)}")
     physics = _parse_physics(c, data["physics"], "physics") if "physics" in data else GlobalPhysics()
@@ -617,14 +632,26 @@ def _from_dict(data, source: str) -> Level:
     for g in (i for i, b in enumerate(bodies) if b.role == "green"):
         for k in (i for i, b in enumerate(bodies) if b.role == "blue"):
             if comp[g] == comp[k]:
-                c.fail("joints", f"green body {bodies[g].id!r} and blue body {bodies[k].id!r} are joined "
-                                 "(jointed bodies never collide, so they could never touch)")
+                c.fail(
+                    "joints",
+                    f"green body {bodies[g].id!r} and blue body {bodies[k].id!r} are joined "
+                    "(jointed bodies never collide, so they could never touch)",
+                )
 
     items = c.array(data.get("thrusters", []), "thrusters", max_len=max_thrusters)
     thrusters = tuple(_parse_thruster(c, t, f"thrusters[{i}]", ids) for i, t in enumerate(items))
     solution = _parse_solution(c, data["solution"], "solution") if "solution" in data else None
-    return Level(name=name, description=description, size=size, bodies=bodies, joints=joints,
-                 thrusters=thrusters, walls=walls, physics=physics, solution=solution)
+    return Level(
+        name=name,
+        description=description,
+        size=size,
+        bodies=bodies,
+        joints=joints,
+        thrusters=thrusters,
+        walls=walls,
+        physics=physics,
+        solution=solution,
+    )
 
 
 # ----------------------------------------------------------------------------- public API
@@ -671,8 +698,15 @@ def to_dict(level: Level) -> dict[str, Any]:
             d["vertices"] = [list(v) for v in b.vertices]
         else:
             d["radius"] = b.radius
-        d.update(position=list(b.position), angle=b.angle, density=b.density, friction=b.friction,
-                 restitution=b.restitution, fixed=b.fixed, role=b.role)
+        d.update(
+            position=list(b.position),
+            angle=b.angle,
+            density=b.density,
+            friction=b.friction,
+            restitution=b.restitution,
+            fixed=b.fixed,
+            role=b.role,
+        )
         out["bodies"].append(d)
     for j in level.joints:
         d = {"type": j.type, "a": j.a, "b": j.b, "anchor": list(j.anchor)}
@@ -682,8 +716,9 @@ def to_dict(level: Level) -> dict[str, Any]:
             d["limits"] = list(j.limits)
         out["joints"].append(d)
     for t in level.thrusters:
-        out["thrusters"].append({"body": t.body, "position": list(t.position), "angle": t.angle,
-                                 "slot": t.slot, "power": t.power})
+        out["thrusters"].append(
+            {"body": t.body, "position": list(t.position), "angle": t.angle, "slot": t.slot, "power": t.power}
+        )
     s = level.solution
     if s is not None:
         if s.actions is not None:
@@ -702,8 +737,9 @@ def dumps(level: Level) -> str:
         comma = "," if k < len(items) - 1 else ""
         if key in ("bodies", "joints", "thrusters") and value:
             lines.append(f"  {json.dumps(key)}: [")
-            lines += [f"    {json.dumps(v, allow_nan=False)}{',' if i < len(value) - 1 else ''}"
-                      for i, v in enumerate(value)]
+            lines += [
+                f"    {json.dumps(v, allow_nan=False)}{',' if i < len(value) - 1 else ''}" for i, v in enumerate(value)
+            ]
             lines.append(f"  ]{comma}")
         else:
             lines.append(f"  {json.dumps(key)}: {json.dumps(value, allow_nan=False)}{comma}")

@@ -54,17 +54,17 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "DRIFT_END",
+    "DRIFT_PARAMETERS",
+    "DRIFT_START",
+    "MOTOR_SPEED_RANGE",
+    "TABLE4",
     "GlobalPhysics",
     "PhysicsProfile",
     "PhysicsSample",
-    "TABLE4",
-    "MOTOR_SPEED_RANGE",
-    "DRIFT_START",
-    "DRIFT_END",
-    "DRIFT_PARAMETERS",
+    "drift_physics",
     "sample_physics",
     "sample_profile",
-    "drift_physics",
 ]
 
 
@@ -225,4 +225,3 @@ def drift_physics(alpha: float) -> PhysicsProfile:
         base_friction=p["friction"],
     )
     return PhysicsProfile(g, restitution=p["restitution"], alpha=alpha)
-

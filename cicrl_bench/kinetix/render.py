@@ -49,14 +49,14 @@ from cicrl_bench.kinetix.simulator import (
 )
 
 __all__ = [
+    "BODY_FEATURES",
+    "JOINT_FEATURES",
+    "SYMBOLIC_SIZE",
+    "THRUSTER_FEATURES",
     "PixelRenderer",
     "SymbolicFeatures",
     "pixel_space",
     "symbolic_space",
-    "BODY_FEATURES",
-    "JOINT_FEATURES",
-    "THRUSTER_FEATURES",
-    "SYMBOLIC_SIZE",
 ]
 
 MAX_BODIES, MAX_JOINTS, MAX_THRUSTERS = SIZE_CAPS["L"]
@@ -131,7 +131,7 @@ class PixelRenderer:
 
     def _draw_body(self, draw: ImageDraw.ImageDraw, item):
         offset, local, r, colour = item
-        angle, x, y = self.sim.state[offset: offset + 3]
+        angle, x, y = self.sim.state[offset : offset + 3]
         scale = self.scale
         c, s = math.cos(angle), math.sin(angle)
         if local is None:
@@ -208,7 +208,7 @@ class SymbolicFeatures:
         vec = np.zeros(SYMBOLIC_SIZE, dtype=np.float64)
         body_rows = vec[: MAX_BODIES * BODY_FEATURES].reshape(MAX_BODIES, BODY_FEATURES)
         off_j = MAX_BODIES * BODY_FEATURES
-        joint_rows = vec[off_j: off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
+        joint_rows = vec[off_j : off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
         off_t = off_j + MAX_JOINTS * JOINT_FEATURES
         tail = 11 + 2 * MAX_VERTICES
         targets = []  # vector index of each changing entry, in the order features() lists them
@@ -221,12 +221,12 @@ class SymbolicFeatures:
             else:
                 row[10] = len(b.vertices) / MAX_VERTICES
                 flat = np.asarray(b.vertices, dtype=np.float64).ravel()
-                row[11: 11 + flat.size] = flat
+                row[11 : 11 + flat.size] = flat
             row[tail + ROLES.index(b.role)] = 1.0
             row[tail + 4] = float(b.fixed)
             o = sim.state_offset[i]
             if body.body_type == pymunk.Body.STATIC:
-                angle, x, y, vx, vy, w = sim.state[o: o + STATE_RECORD]
+                angle, x, y, vx, vy, w = sim.state[o : o + STATE_RECORD]
                 row[1:8] = (x, y, math.sin(angle), math.cos(angle), vx, vy, w)
             else:
                 self._body_offsets.append(o)
@@ -246,8 +246,9 @@ class SymbolicFeatures:
             row[10] = float(j.limits is not None)
             row[13], row[14] = (ia + 1) / MAX_BODIES, (ib + 1) / MAX_BODIES
             a = sim.bodies[ia]
-            self._joints.append((a, a.world_to_local(j.anchor), sim.state_offset[ia], sim.state_offset[ib],
-                                 sim.rest_angles[k]))
+            self._joints.append(
+                (a, a.world_to_local(j.anchor), sim.state_offset[ia], sim.state_offset[ib], sim.rest_angles[k])
+            )
             base = off_j + k * JOINT_FEATURES
             targets += (base + 1, base + 2, base + 11, base + 12)
         self._thrusters = []
@@ -269,7 +270,7 @@ class SymbolicFeatures:
         sin, cos = math.sin, math.cos
         values = []
         for o in self._body_offsets:
-            angle, x, y, vx, vy, w = state[o: o + STATE_RECORD]
+            angle, x, y, vx, vy, w = state[o : o + STATE_RECORD]
             values += (x, y, sin(angle), cos(angle), vx, vy, w)
         for a, local, oa, ob, rest in self._joints:
             x, y = a.local_to_world(local)

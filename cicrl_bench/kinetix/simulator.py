@@ -52,20 +52,20 @@ from cicrl_bench.kinetix.level import (
 from cicrl_bench.kinetix.physics import PhysicsProfile
 
 __all__ = [
+    "ACTION_HIGH",
+    "ACTION_LOW",
+    "ANGULAR_VELOCITY_BOUND",
+    "CONTROLLERS",
     "DT",
     "POSITION_BOUNDS",
-    "VELOCITY_BOUND",
-    "ANGULAR_VELOCITY_BOUND",
     "STATE_RECORD",
-    "ACTION_LOW",
-    "ACTION_HIGH",
+    "VELOCITY_BOUND",
     "Simulation",
     "build_space",
-    "CONTROLLERS",
     "register_controller",
-    "solution_policy",
     "replay_solution",
     "run_policy",
+    "solution_policy",
 ]
 
 DT = 1.0 / 60.0
@@ -77,8 +77,12 @@ ACTION_LOW = np.array([-1.0] * NUM_MOTOR_SLOTS + [0.0] * NUM_THRUSTER_SLOTS)
 ACTION_HIGH = np.ones(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
 _GREEN, _BLUE, _RED = ROLES.index("green"), ROLES.index("blue"), ROLES.index("red")
 _WALL = 1.0  # wall and floor thickness beyond the view, metres
-_STATE_FIELDS = (pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION
-                 | pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY)
+_STATE_FIELDS = (
+    pymunk.batch.BodyFields.ANGLE
+    | pymunk.batch.BodyFields.POSITION
+    | pymunk.batch.BodyFields.VELOCITY
+    | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+)
 #: Floats per body in :attr:`Simulation.state`: angle, x, y, vx, vy, ω (pymunk's batch packing order).
 STATE_RECORD = 6
 
@@ -160,8 +164,9 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
                 motor = pymunk.SimpleMotor(a, b, 0.0)
                 motor.max_force = 0.0
                 axial = 1.0 / (inv_inertia(a) + inv_inertia(b))
-                motors.append((motor, j.motor.slot, -j.motor.speed * g.motor_speed,
-                               g.motor_power * j.motor.power * axial))
+                motors.append(
+                    (motor, j.motor.slot, -j.motor.speed * g.motor_speed, g.motor_power * j.motor.power * axial)
+                )
                 cons.append(motor)
         for con in cons:
             con.error_bias = error_bias
@@ -200,8 +205,12 @@ class Simulation:
             raise ValueError(f"substeps: must be an int >= 1, got {substeps!r}")
         if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
             raise ValueError(f"max_steps: must be an int >= 1, got {max_steps!r}")
-        if isinstance(dense_reward, bool) or not isinstance(dense_reward, (int, float)) \
-                or not math.isfinite(dense_reward) or dense_reward < 0:
+        if (
+            isinstance(dense_reward, bool)
+            or not isinstance(dense_reward, (int, float))
+            or not math.isfinite(dense_reward)
+            or dense_reward < 0
+        ):
             raise ValueError(f"dense_reward: must be a finite number >= 0, got {dense_reward!r}")
         self.level = level
         self.profile = profile
@@ -216,9 +225,13 @@ class Simulation:
         self._motors = scene.motors
         self._thrusters = scene.thrusters
         roles = [b.role for b in level.bodies]
-        self._pairs = [(self.bodies[g], self.bodies[g].center_of_gravity, self.bodies[k],
-                        self.bodies[k].center_of_gravity)
-                       for g, rg in enumerate(roles) if rg == "green" for k, rk in enumerate(roles) if rk == "blue"]
+        self._pairs = [
+            (self.bodies[g], self.bodies[g].center_of_gravity, self.bodies[k], self.bodies[k].center_of_gravity)
+            for g, rg in enumerate(roles)
+            if rg == "green"
+            for k, rk in enumerate(roles)
+            if rk == "blue"
+        ]
         # Records come in the space's body iteration order, which stays fixed for the episode:
         # no body is added or removed and bodies never sleep (the sleep threshold stays infinite).
         self._buffer = pymunk.batch.Buffer()
@@ -260,11 +273,16 @@ class Simulation:
         lo, hi = POSITION_BOUNDS
         s = self.state
         for o in self._moving_offsets:
-            angle, x, y, vx, vy, w = s[o: o + STATE_RECORD]
+            angle, x, y, vx, vy, w = s[o : o + STATE_RECORD]
             # written so that NaN fails every comparison
-            if not (lo <= x <= hi and lo <= y <= hi and -VELOCITY_BOUND <= vx <= VELOCITY_BOUND
-                    and -VELOCITY_BOUND <= vy <= VELOCITY_BOUND
-                    and -ANGULAR_VELOCITY_BOUND <= w <= ANGULAR_VELOCITY_BOUND and -math.inf < angle < math.inf):
+            if not (
+                lo <= x <= hi
+                and lo <= y <= hi
+                and -VELOCITY_BOUND <= vx <= VELOCITY_BOUND
+                and -VELOCITY_BOUND <= vy <= VELOCITY_BOUND
+                and -ANGULAR_VELOCITY_BOUND <= w <= ANGULAR_VELOCITY_BOUND
+                and -math.inf < angle < math.inf
+            ):
                 return False
         return True
 
@@ -278,8 +296,14 @@ class Simulation:
         u = a.tolist()
         m0, m1, m2, m3, t0, t1 = u
         # written so that NaN fails every comparison
-        if not (-1.0 <= m0 <= 1.0 and -1.0 <= m1 <= 1.0 and -1.0 <= m2 <= 1.0 and -1.0 <= m3 <= 1.0
-                and 0.0 <= t0 <= 1.0 and 0.0 <= t1 <= 1.0):
+        if not (
+            -1.0 <= m0 <= 1.0
+            and -1.0 <= m1 <= 1.0
+            and -1.0 <= m2 <= 1.0
+            and -1.0 <= m3 <= 1.0
+            and 0.0 <= t0 <= 1.0
+            and 0.0 <= t1 <= 1.0
+        ):
             raise ValueError(f"action: must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {u}")
         for motor, slot, rate, torque in self._motors:
             x = u[slot]
@@ -383,7 +407,7 @@ def solution_policy(level: Level, *, delay: int = 0) -> Callable[[Simulation], n
 
         def replay(sim: Simulation) -> np.ndarray:
             index = (sim.steps - delay) // sol.repeat
-            return table[index] if 0 <= sim.steps - delay and index < len(table) else zero
+            return table[index] if sim.steps - delay >= 0 and index < len(table) else zero
 
         return replay
     if sol.controller not in CONTROLLERS:
@@ -394,7 +418,11 @@ def solution_policy(level: Level, *, delay: int = 0) -> Callable[[Simulation], n
 
 
 def run_policy(
-    level: Level, policy: Callable[[Simulation], np.ndarray], profile: PhysicsProfile | None = None, *, substeps: int = 2
+    level: Level,
+    policy: Callable[[Simulation], np.ndarray],
+    profile: PhysicsProfile | None = None,
+    *,
+    substeps: int = 2,
 ) -> tuple[float, bool, int]:
     """Play one episode of ``level`` under ``policy``; return ``(return, success, steps)``.
 

@@ -102,8 +102,12 @@ class KinetixWorld(Domain):
             raise ValueError(f"obs_mode: must be 'pixels' or 'symbolic', got {obs_mode!r}")
         if size is not None and size not in level_format.SIZE_CAPS:
             raise ValueError(f"size: must be None or one of 'S', 'M', 'L', got {size!r}")
-        if isinstance(dense_reward, bool) or not isinstance(dense_reward, (int, float)) \
-                or not math.isfinite(dense_reward) or dense_reward < 0:
+        if (
+            isinstance(dense_reward, bool)
+            or not isinstance(dense_reward, (int, float))
+            or not math.isfinite(dense_reward)
+            or dense_reward < 0
+        ):
             raise ValueError(f"dense_reward: must be a finite number >= 0, got {dense_reward!r}")
         self.split = split
         self.obs_mode = obs_mode
@@ -116,8 +120,7 @@ class KinetixWorld(Domain):
         self.size = size
         self.pool = level_pool(levels, size) if (levels is not None or split == "test") else None
 
-        self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),
-                                       dtype=np.float32)
+        self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32), dtype=np.float32)
         self.observation_space = pixel_space(self.image_size) if obs_mode == "pixels" else symbolic_space()
         # shaping is bounded by the largest possible change of the summed green-blue distance
         span = (POSITION_BOUNDS[1] - POSITION_BOUNDS[0]) * math.sqrt(2.0)
@@ -155,8 +158,7 @@ class KinetixWorld(Domain):
             if isinstance(regime, bool) or not isinstance(regime, (int, np.integer)) or regime < 0:
                 raise ValueError(f"regime: must be an int >= 0, got {regime!r}")
             return dataclasses.replace(drift_physics(params["alpha"]), regime=int(regime))
-        raise ValueError(f"params: Kinetix dynamics take no keys or exactly 'alpha' and 'regime', "
-                         f"got {sorted(keys)}")
+        raise ValueError(f"params: Kinetix dynamics take no keys or exactly 'alpha' and 'regime', got {sorted(keys)}")
 
     def dynamics_id(self, dynamics: PhysicsProfile) -> int:
         """A stable 63-bit content hash (for drift profiles: of the regime only)."""
@@ -166,8 +168,15 @@ class KinetixWorld(Domain):
             text = f"drift:{dynamics.regime}"
         else:
             g = dynamics.globals
-            values = (g.gravity, g.thruster_power, g.motor_power, g.motor_speed, g.joint_stiffness,
-                      g.base_friction, dynamics.restitution if dynamics.restitution is not None else -1.0)
+            values = (
+                g.gravity,
+                g.thruster_power,
+                g.motor_power,
+                g.motor_speed,
+                g.joint_stiffness,
+                g.base_friction,
+                dynamics.restitution if dynamics.restitution is not None else -1.0,
+            )
             text = "profile:" + ",".join(float(v).hex() for v in values) + f":{dynamics.object_seed}"
         digest = hashlib.blake2b(text.encode(), digest_size=8).digest()
         return int.from_bytes(digest, "big") & (2**63 - 1)
@@ -181,8 +190,13 @@ class KinetixWorld(Domain):
         if self.split == "train" and self._episode > 0 and self._episode % self.level_every == 0:
             self.level = self._draw_level(rng)
         self._episode += 1
-        self.sim = Simulation(self.level, dynamics, substeps=self.substeps, dense_reward=self.dense_reward,
-                              max_steps=self.max_episode_steps)
+        self.sim = Simulation(
+            self.level,
+            dynamics,
+            substeps=self.substeps,
+            dense_reward=self.dense_reward,
+            max_steps=self.max_episode_steps,
+        )
         if self.obs_mode == "pixels":
             self._observe = PixelRenderer(self.sim, self.image_size).pixels
         else:

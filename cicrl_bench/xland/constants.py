@@ -29,8 +29,19 @@ STAR = 12
 NUM_TILES = 13
 
 TILE_NAMES = (
-    "empty", "floor", "wall", "ball", "square", "pyramid", "goal",
-    "key", "door_locked", "door_closed", "door_open", "hex", "star",
+    "empty",
+    "floor",
+    "wall",
+    "ball",
+    "square",
+    "pyramid",
+    "goal",
+    "key",
+    "door_locked",
+    "door_closed",
+    "door_open",
+    "hex",
+    "star",
 )
 
 # --- colours ---------------------------------------------------------------------------------
@@ -49,8 +60,18 @@ PINK = 11
 NUM_COLORS = 12
 
 COLOR_NAMES = (
-    "empty", "red", "green", "blue", "purple", "yellow",
-    "grey", "black", "orange", "white", "brown", "pink",
+    "empty",
+    "red",
+    "green",
+    "blue",
+    "purple",
+    "yellow",
+    "grey",
+    "black",
+    "orange",
+    "white",
+    "brown",
+    "pink",
 )
 
 # --- tile classes ----------------------------------------------------------------------------

@@ -40,9 +40,29 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .constants import (
-    BLACK, DIRECTIONS, DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN, EMPTY, FLOOR, FREE_TO_PUT_DOWN, GOAL_LEN,
-    KEY, NUM_ACTIONS, NUM_GOALS, NUM_RULES, NUM_TILES, PICKABLE, PICK_UP, PUT_DOWN, MOVE_FORWARD,
-    RULE_LEN, TOGGLE, TURN_LEFT, TURN_RIGHT, WALKABLE,
+    BLACK,
+    DIRECTIONS,
+    DOOR_CLOSED,
+    DOOR_LOCKED,
+    DOOR_OPEN,
+    EMPTY,
+    FLOOR,
+    FREE_TO_PUT_DOWN,
+    GOAL_LEN,
+    KEY,
+    MOVE_FORWARD,
+    NUM_ACTIONS,
+    NUM_GOALS,
+    NUM_RULES,
+    NUM_TILES,
+    PICK_UP,
+    PICKABLE,
+    PUT_DOWN,
+    RULE_LEN,
+    TOGGLE,
+    TURN_LEFT,
+    TURN_RIGHT,
+    WALKABLE,
 )
 from .layouts import Layout
 
@@ -281,9 +301,7 @@ def reset(
     n_free = free.sum(axis=1)
     if (n_free < counts + 1).any():
         bad = int(np.flatnonzero(n_free < counts + 1)[0])
-        raise ValueError(
-            f"layout of world {bad} has {n_free[bad]} free cells for {counts[bad]} objects and the agent"
-        )
+        raise ValueError(f"layout of world {bad} has {n_free[bad]} free cells for {counts[bad]} objects and the agent")
     order = np.argsort(np.where(free, keys, np.inf), axis=1, kind="stable")[:, : tiles.shape[1] + 1]
     rows = np.arange(n_env)
     slot = np.arange(tiles.shape[1])[None, :]
@@ -358,10 +376,12 @@ _PICKABLE_CODE = _PICKABLE[_ALL_CODES & 0xFF]
 _CAN_PUT_CODE = _CAN_PUT[_ALL_CODES & 0xFF]
 _AT_FRONT = np.array(_actions(PICK_UP, PUT_DOWN, TOGGLE))
 # new direction for ``action * 4 + direction``
-_TURNED = np.array([
-    [(d + 1) % 4 if a == TURN_RIGHT else (d + 3) % 4 if a == TURN_LEFT else d for d in range(4)]
-    for a in range(NUM_ACTIONS)
-]).reshape(-1)
+_TURNED = np.array(
+    [
+        [(d + 1) % 4 if a == TURN_RIGHT else (d + 3) % 4 if a == TURN_LEFT else d for d in range(4)]
+        for a in range(NUM_ACTIONS)
+    ]
+).reshape(-1)
 
 
 def _toggled_codes() -> np.ndarray:
@@ -399,7 +419,7 @@ def _cell_codes(grid: np.ndarray) -> np.ndarray:
     return grid.view(_CODE).reshape(-1)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _geometry(height: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Flat-index tables of an ``H x W`` grid, ``p = row * W + col``.
 
@@ -447,7 +467,7 @@ def _clip(index: np.ndarray, size: int) -> np.ndarray:
 class _World:
     """One step's flat view of a state: cell codes, row offsets, agent and changed cells."""
 
-    __slots__ = ("codes", "base", "pos", "changed", "neighbours", "inside", "front", "pocket")
+    __slots__ = ("base", "changed", "codes", "front", "inside", "neighbours", "pocket", "pos")
 
     def __init__(self, state: XLandState):
         n_env, height, width, _ = state.grid.shape

@@ -62,13 +62,29 @@ _PROD = (*_HOLD, (C.FLOOR, C.BLACK))
 # tile-near (any, up, down, left, right)
 _GOAL_KINDS = (
     C.GOAL_AGENT_HOLD,
-    C.GOAL_AGENT_NEAR, C.GOAL_AGENT_NEAR_UP, C.GOAL_AGENT_NEAR_DOWN, C.GOAL_AGENT_NEAR_LEFT, C.GOAL_AGENT_NEAR_RIGHT,
-    C.GOAL_TILE_NEAR, C.GOAL_TILE_NEAR_UP, C.GOAL_TILE_NEAR_DOWN, C.GOAL_TILE_NEAR_LEFT, C.GOAL_TILE_NEAR_RIGHT,
+    C.GOAL_AGENT_NEAR,
+    C.GOAL_AGENT_NEAR_UP,
+    C.GOAL_AGENT_NEAR_DOWN,
+    C.GOAL_AGENT_NEAR_LEFT,
+    C.GOAL_AGENT_NEAR_RIGHT,
+    C.GOAL_TILE_NEAR,
+    C.GOAL_TILE_NEAR_UP,
+    C.GOAL_TILE_NEAR_DOWN,
+    C.GOAL_TILE_NEAR_LEFT,
+    C.GOAL_TILE_NEAR_RIGHT,
 )
 _RULE_KINDS = (
     C.RULE_AGENT_HOLD,
-    C.RULE_AGENT_NEAR, C.RULE_AGENT_NEAR_UP, C.RULE_AGENT_NEAR_DOWN, C.RULE_AGENT_NEAR_LEFT, C.RULE_AGENT_NEAR_RIGHT,
-    C.RULE_TILE_NEAR, C.RULE_TILE_NEAR_UP, C.RULE_TILE_NEAR_DOWN, C.RULE_TILE_NEAR_LEFT, C.RULE_TILE_NEAR_RIGHT,
+    C.RULE_AGENT_NEAR,
+    C.RULE_AGENT_NEAR_UP,
+    C.RULE_AGENT_NEAR_DOWN,
+    C.RULE_AGENT_NEAR_LEFT,
+    C.RULE_AGENT_NEAR_RIGHT,
+    C.RULE_TILE_NEAR,
+    C.RULE_TILE_NEAR_UP,
+    C.RULE_TILE_NEAR_DOWN,
+    C.RULE_TILE_NEAR_LEFT,
+    C.RULE_TILE_NEAR_RIGHT,
 )
 _FIRST_TWO_OBJECT = 6  # index of the first tile-near kind in both tuples
 
@@ -76,7 +92,7 @@ _FIRST_TWO_OBJECT = 6  # index of the first tile-near kind in both tuples
 class _Uniform:
     """Uniform floats from ``rng`` drawn in blocks (one numpy call serves many scalar draws)."""
 
-    __slots__ = ("rng", "buf", "i")
+    __slots__ = ("buf", "i", "rng")
 
     def __init__(self, rng: np.random.Generator):
         self.rng, self.buf, self.i = rng, rng.random(64).tolist(), 0

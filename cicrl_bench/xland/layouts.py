@@ -102,7 +102,7 @@ def _six_rooms(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
     grid[:, right] = (WALL, GREY)
     for i in (1, 2):
         grid[i * (h // 3), :left] = (WALL, GREY)
-        grid[i * (h // 3), right:right + w // 2 - 2] = (WALL, GREY)
+        grid[i * (h // 3), right : right + w // 2 - 2] = (WALL, GREY)
     colors = DOOR_COLORS[rng.integers(len(DOOR_COLORS), size=6)]
     rows = (h // 2 - h // 3, h // 2, h // 2 + h // 3)
     doors = [(row, left) for row in rows] + [(row, right) for row in rows]

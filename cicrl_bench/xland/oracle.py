@@ -199,7 +199,11 @@ class XLandOracle:
             return self._detour(grid, world, state)
         elif self._active:
             self._active = False
-            if self._steps is not None and state == self._steps[self._index].after and self._index + 1 < len(self._steps):
+            if (
+                self._steps is not None
+                and state == self._steps[self._index].after
+                and self._index + 1 < len(self._steps)
+            ):
                 self._index += 1
             else:
                 self._replan(ruleset, state)
@@ -265,11 +269,11 @@ def _actions_for(m: _Map, world, step: Step) -> tuple[list[int], int]:
                 continue
             tail = []
             if step.kind == PICK:  # on the approach cell: face the object and pick it up
-                tail = _turns(_final_direction(start[2], path), step.direction) + [C.PICK_UP]
+                tail = [*_turns(_final_direction(start[2], path), step.direction), C.PICK_UP]
             return path + tail, len(tail) + 1
         path = _navigate(m, start, _put_goals(m, step, clean), careful)
         if path is not None:
-            return path + [C.PUT_DOWN], 1
+            return [*path, C.PUT_DOWN], 1
     return [], 0
 
 

@@ -91,7 +91,7 @@ def _is_object(code: int) -> bool:
 class _Compiled:
     """A ruleset's rules split by the action that fires them, as int codes, in ruleset order."""
 
-    __slots__ = ("near", "hold", "put", "gkind", "ga", "gb", "gdir", "producers", "relevant", "dirs")
+    __slots__ = ("dirs", "ga", "gb", "gdir", "gkind", "hold", "near", "producers", "put", "relevant")
 
     def __init__(self, rs: Ruleset):
         self.near: list[tuple[int, int, int]] = []  # (dir or -1, a, prod): forward-move rules
@@ -216,7 +216,7 @@ def _apply(c: _Compiled, floor: tuple[int, ...], pocket: int, step: _Internal):
     """Simulate ``step``; return ``(floor, pocket, done)`` or ``None`` if it does not apply (or,
     for put_next, neither consumes the put object nor reaches the goal)."""
     kind, target, direction, offset = step
-    if kind == TOUCH or kind == PICK:
+    if kind in (TOUCH, PICK):
         if target not in floor or (kind == PICK and pocket):
             return None
         cell, done = c.touch(target, direction)
@@ -344,19 +344,14 @@ class _Recipe:
             if (held >> 4) not in _PICKABLE:
                 continue
             snap = self.snapshot()
-            if d < 0:
-                offsets = range(4)
-            else:
-                offsets = (_OPP[d],) if held == b else (d,)
+            offsets = range(4) if d < 0 else (_OPP[d],) if held == b else (d,)
             more = dict(reserved)
             more[other] = more.get(other, 0) + 1
             if (
                 self.make_floor(other, reserved, stack)
                 and self.make_held(held, more, stack)
                 and self.available(other, reserved)
-                and self.first(
-                    ((PUT_NEXT, other, f, o) for o in offsets for f in range(4) if f != _OPP[o]), accept
-                )
+                and self.first(((PUT_NEXT, other, f, o) for o in offsets for f in range(4) if f != _OPP[o]), accept)
             ):
                 return True
             self.restore(snap)

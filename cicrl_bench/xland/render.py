@@ -37,8 +37,18 @@ PALETTE = np.array(
 
 #: Two characters per tile kind in the text grid (the second is replaced by the colour letter).
 TILE_CHARS = {
-    C.EMPTY: "  ", C.FLOOR: " .", C.WALL: "##", C.BALL: "o", C.SQUARE: "s", C.PYRAMID: "p",
-    C.GOAL: "g", C.KEY: "k", C.DOOR_LOCKED: "L", C.DOOR_CLOSED: "D", C.DOOR_OPEN: "_", C.HEX: "h",
+    C.EMPTY: "  ",
+    C.FLOOR: " .",
+    C.WALL: "##",
+    C.BALL: "o",
+    C.SQUARE: "s",
+    C.PYRAMID: "p",
+    C.GOAL: "g",
+    C.KEY: "k",
+    C.DOOR_LOCKED: "L",
+    C.DOOR_CLOSED: "D",
+    C.DOOR_OPEN: "_",
+    C.HEX: "h",
     C.STAR: "*",
 }
 #: One letter per colour id in the text grid.

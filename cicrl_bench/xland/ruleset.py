@@ -34,16 +34,28 @@ OBJECT_TILES = (C.BALL, C.SQUARE, C.PYRAMID, C.GOAL, C.KEY, C.HEX, C.STAR)
 OBJECT_COLORS = (C.RED, C.GREEN, C.BLUE, C.PURPLE, C.YELLOW, C.GREY, C.WHITE, C.BROWN, C.PINK, C.ORANGE)
 
 _ONE_OBJECT_GOALS = frozenset(
-    (C.GOAL_AGENT_HOLD, C.GOAL_AGENT_ON_TILE, C.GOAL_AGENT_NEAR, C.GOAL_AGENT_NEAR_UP,
-     C.GOAL_AGENT_NEAR_RIGHT, C.GOAL_AGENT_NEAR_DOWN, C.GOAL_AGENT_NEAR_LEFT)
+    (
+        C.GOAL_AGENT_HOLD,
+        C.GOAL_AGENT_ON_TILE,
+        C.GOAL_AGENT_NEAR,
+        C.GOAL_AGENT_NEAR_UP,
+        C.GOAL_AGENT_NEAR_RIGHT,
+        C.GOAL_AGENT_NEAR_DOWN,
+        C.GOAL_AGENT_NEAR_LEFT,
+    )
 )
 _TWO_OBJECT_GOALS = frozenset(
-    (C.GOAL_TILE_NEAR, C.GOAL_TILE_NEAR_UP, C.GOAL_TILE_NEAR_RIGHT, C.GOAL_TILE_NEAR_DOWN,
-     C.GOAL_TILE_NEAR_LEFT)
+    (C.GOAL_TILE_NEAR, C.GOAL_TILE_NEAR_UP, C.GOAL_TILE_NEAR_RIGHT, C.GOAL_TILE_NEAR_DOWN, C.GOAL_TILE_NEAR_LEFT)
 )
 _ONE_OBJECT_RULES = frozenset(
-    (C.RULE_AGENT_HOLD, C.RULE_AGENT_NEAR, C.RULE_AGENT_NEAR_UP, C.RULE_AGENT_NEAR_RIGHT,
-     C.RULE_AGENT_NEAR_DOWN, C.RULE_AGENT_NEAR_LEFT)
+    (
+        C.RULE_AGENT_HOLD,
+        C.RULE_AGENT_NEAR,
+        C.RULE_AGENT_NEAR_UP,
+        C.RULE_AGENT_NEAR_RIGHT,
+        C.RULE_AGENT_NEAR_DOWN,
+        C.RULE_AGENT_NEAR_LEFT,
+    )
 )
 _FIELDS = ("goal", "rules", "init_tiles", "depth")
 
@@ -119,9 +131,7 @@ class Ruleset:
             rule = _int_tuple(raw, f"rules[{i}]", C.RULE_LEN)
             rid = rule[0]
             if not 0 < rid < C.NUM_RULES:
-                raise ValueError(
-                    f"Ruleset.rules[{i}] id must be in [1, {C.NUM_RULES - 1}] (no empty rules), got {rid}"
-                )
+                raise ValueError(f"Ruleset.rules[{i}] id must be in [1, {C.NUM_RULES - 1}] (no empty rules), got {rid}")
             _check_object(rule[1], rule[2], f"rules[{i}][1:3]")
             if rid in _ONE_OBJECT_RULES:
                 if rule[3:5] != (0, 0):

@@ -291,12 +291,16 @@ class ScalarWorld:
             return any(buf[agent + offset[d]] == at and buf[agent + offset[d] + 1] == ac for d in dirs_a)
         if category == _TILE_NEAR:
             tile, color = buf[changed], buf[changed + 1]
-            if tile == at and color == ac and any(
-                buf[changed + offset[d]] == bt and buf[changed + offset[d] + 1] == bc for d in dirs_a
+            if (
+                tile == at
+                and color == ac
+                and any(buf[changed + offset[d]] == bt and buf[changed + offset[d] + 1] == bc for d in dirs_a)
             ):
                 return True
-            return tile == bt and color == bc and any(
-                buf[changed + offset[d]] == at and buf[changed + offset[d] + 1] == ac for d in dirs_b
+            return (
+                tile == bt
+                and color == bc
+                and any(buf[changed + offset[d]] == at and buf[changed + offset[d] + 1] == ac for d in dirs_b)
             )
         if category == _ON_TILE:
             return buf[self._agent] == at and buf[self._agent + 1] == ac

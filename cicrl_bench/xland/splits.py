@@ -8,7 +8,7 @@ Training samplers pass ``exclude=test_uids()`` to :func:`~cicrl_bench.xland.gene
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from ..resources import levels_dir
@@ -25,7 +25,7 @@ def split_path(preset: str) -> Path:
     return levels_dir() / "xland" / f"{preset}.json"
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_test_split(preset: str) -> tuple[Ruleset, ...]:
     """The test rulesets of ``preset`` (read once, then cached). A malformed file raises
     ``ValueError`` naming the file and the bad field."""
@@ -52,7 +52,7 @@ def load_test_split(preset: str) -> tuple[Ruleset, ...]:
     return tuple(out)
 
 
-@lru_cache(maxsize=None)
+@cache
 def test_uids() -> frozenset[int]:
     """The uids of every preset's test rulesets."""
     return frozenset(rs.uid for preset in PRESETS for rs in load_test_split(preset))

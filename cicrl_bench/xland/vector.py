@@ -285,7 +285,7 @@ class XLandVectorEnv(VectorEnv):
         self._ep_return[index] = 0.0
         self._ep_step[index] = 0
         fresh = engine.reset(grids, *self._tables.take(index), keys, directions)
-        if self._state is None or len(index) == self.num_envs and np.array_equal(index, np.arange(self.num_envs)):
+        if self._state is None or (len(index) == self.num_envs and np.array_equal(index, np.arange(self.num_envs))):
             self._state = fresh
         else:
             self._state.assign(index, fresh)

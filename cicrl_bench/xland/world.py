@@ -106,9 +106,7 @@ class XLandWorld(Domain):
     def make_dynamics(self, params: Mapping[str, Any], rng: np.random.Generator) -> Ruleset:
         unknown = sorted(set(params) - {"depth", "cosmetic"})
         if unknown or len(params) > 1:
-            raise ValueError(
-                f"XLand dynamics params take at most one of 'depth', 'cosmetic'; got {dict(params)!r}"
-            )
+            raise ValueError(f"XLand dynamics params take at most one of 'depth', 'cosmetic'; got {dict(params)!r}")
         if not params:
             return self._new_ruleset(self.preset, rng)
         if "depth" in params:

@@ -1,0 +1,137 @@
+"""Helpers shared by several test modules: toy domains, a tiny registered lifetime env, agents.
+
+A plain module rather than fixtures because worker processes (process pools, Dask, the CLI in a
+subprocess) must import the tiny env by name: ``support:CICRLTest/Tiny-v0``. ``conftest.py`` puts
+this folder on the path of every worker and registers the package's IDs.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cicrl_bench.domain import Domain
+from cicrl_bench.lifetime import LifetimeEnv
+
+
+class ToyDomain(Domain):
+    """Dynamics = which of ``arms`` pays; an inner episode lasts ``length`` steps."""
+
+    def __init__(self, arms: int = 4, length: int = 3):
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Discrete(arms)
+        self.reward_range = (0.0, 1.0)
+        self.max_episode_steps = length
+        self.arms = arms
+        self.lifetimes = 0
+
+    def begin_lifetime(self, rng):
+        self.lifetimes += 1
+
+    def make_dynamics(self, params, rng):
+        unknown = set(params) - {"depth", "cosmetic", "alpha", "regime"}
+        if unknown:
+            raise ValueError(f"unknown params {unknown}")
+        if "regime" in params:
+            return int(params["regime"]) % self.arms
+        return int(rng.integers(self.arms))
+
+    def dynamics_id(self, dynamics):
+        return dynamics
+
+    def reset_world(self, dynamics, rng):
+        self.good = dynamics
+        self.t = 0
+        return np.array([rng.random()], dtype=np.float32)
+
+    def step_world(self, action):
+        self.t += 1
+        reward = float(action == self.good)
+        done = reward > 0 or self.t >= self.max_episode_steps
+        return np.array([self.t / self.max_episode_steps], dtype=np.float32), reward, done, reward > 0, {}
+
+
+TINY_ID = "CICRLTest/Tiny-v0"
+TINY_MODULE_ID = f"support:{TINY_ID}"
+TINY_EPISODES = 6
+
+
+class TinyDomain(Domain):
+    """Three actions; the dynamics name the rewarded one. An inner episode lasts at most 3 steps;
+    hitting the rewarded action at step ``t`` pays ``1 / t`` and ends the episode."""
+
+    def __init__(self):
+        self.observation_space = spaces.Box(0.0, 1.0, (2,), np.float32)
+        self.action_space = spaces.Discrete(3)
+        self.reward_range = (0.0, 1.0)
+        self.max_episode_steps = 3
+
+    def make_dynamics(self, params, rng):
+        if params:
+            raise ValueError(f"unknown params {sorted(params)}")
+        return int(rng.integers(0, 10**9))
+
+    def dynamics_id(self, dynamics):
+        return dynamics
+
+    def reset_world(self, dynamics, rng):
+        self._target = dynamics % 3
+        self._t = 0
+        self._obs = rng.random(2).astype(np.float32)
+        return self._obs.copy()
+
+    def step_world(self, action):
+        self._t += 1
+        hit = int(action) == self._target
+        return self._obs.copy(), (1.0 / self._t if hit else 0.0), hit, hit, {}
+
+    def render(self, mode):
+        frame = np.zeros((12, 12, 3), dtype=np.uint8)
+        frame[:, :, self._target] = 80 * self._t
+        return frame
+
+
+class TinyEnv(LifetimeEnv):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, *, episodes=TINY_EPISODES, schedule="random", render_mode=None):
+        super().__init__(TinyDomain(), episodes=episodes, schedule=schedule, render_mode=render_mode)
+
+
+if TINY_ID not in gym.registry:
+    gym.register(TINY_ID, entry_point=TinyEnv)
+    gym.register("CICRLTest/TinyLimited-v0", entry_point=TinyEnv, max_episode_steps=4)
+
+
+def context_policy(observations):
+    """Repeat the previous action if it paid, else try the next one: learns from context only."""
+    prev = np.asarray(observations["prev_action"]) % 4  # 3 is "no action yet"
+    paid = np.asarray(observations["prev_reward"])[:, 0] > 0
+    return np.where(paid, prev, (prev + 1) % 4 % 3).astype(np.int64)
+
+
+class TinyOracle:
+    """Privileged agent: reads the hidden target of each slot."""
+
+    needs_env_access = True
+
+    def bind(self, envs):
+        self.envs = envs
+
+    def act(self, observations):
+        return np.array([env.unwrapped.dynamics % 3 for env in self.envs.envs])
+
+
+def gaps(ks):
+    """Lengths of the phases of a key sequence (the last one may be cut by the lifetime end)."""
+    out, run = [], 1
+    for a, b in itertools.pairwise(ks):
+        if a == b:
+            run += 1
+        else:
+            out.append(run)
+            run = 1
+    return out
