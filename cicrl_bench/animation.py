@@ -1,7 +1,8 @@
 """An animated GIF of one lifetime, from the env's ``rgb_array`` frames, with Pillow.
 
 Each frame gets a caption band naming the inner episode, the dynamics id and whether this episode
-is the first after a change, so the unannounced switches are visible to a viewer.
+is the first after a change, so the unannounced switches are visible to a viewer. GIF frame delays
+are whole centiseconds up to 655.35 s, so ``fps`` must lie in ``[MIN_FPS, MAX_FPS]``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ import gymnasium as gym
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .evaluation.agents import RandomAgent
+from ._checks import check_float, check_optional_int
+from .evaluation.agents import RandomAgent, reset_hook
 from .lifetime import LifetimeEnv
+from .progress import Progress
 
 CAPTION_HEIGHT = 14
 MIN_WIDTH = 160  # small frames are scaled up (nearest neighbour) so the caption fits
+#: Frame rates a GIF can hold: one frame per 100 s at the slowest, one per 10 ms at the fastest.
+MIN_FPS, MAX_FPS = 0.01, 100.0
 
 
 def _caption(lifetime: LifetimeEnv) -> str:
@@ -35,7 +40,7 @@ def _framed(frame: Any, caption: str) -> Image.Image:
     img = Image.fromarray(arr.astype(np.uint8))
     if img.width < MIN_WIDTH:
         scale = -(-MIN_WIDTH // img.width)
-        img = img.resize((img.width * scale, img.height * scale), Image.NEAREST)
+        img = img.resize((img.width * scale, img.height * scale), Image.Resampling.NEAREST)
     out = Image.new("RGB", (img.width, img.height + CAPTION_HEIGHT), "black")
     out.paste(img, (0, CAPTION_HEIGHT))
     ImageDraw.Draw(out).text((3, 1), caption, fill="white")
@@ -49,20 +54,20 @@ def record_lifetime(
     agent: Any = None,
     episodes: int | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
+    progress: bool = False,
 ) -> list[Image.Image]:
     """Captioned frames of the lifetime ``env.reset(seed=seed)`` starts, played by ``agent``.
 
     ``agent`` follows the protocol of :mod:`cicrl_bench.evaluation.agents` (default: a
     :class:`RandomAgent`); ``episodes`` stops after that many inner episodes (default: the whole
-    lifetime).
+    lifetime). ``progress`` counts the recorded inner episodes on stderr.
     """
-    return _record(env_id, seed, agent, episodes, env_kwargs)[0]
+    return _record(env_id, seed, agent, episodes, env_kwargs, progress)[0]
 
 
-def _record(env_id, seed, agent, episodes, env_kwargs) -> tuple[list[Image.Image], float]:
-    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
-        raise ValueError(f"episodes must be a positive int or None, got {episodes!r}")
-    envs = gym.make_vec(
+def _record(env_id, seed, agent, episodes, env_kwargs, progress) -> tuple[list[Image.Image], float]:
+    episodes = check_optional_int("episodes", episodes, minimum=1)
+    envs: Any = gym.make_vec(
         env_id, num_envs=1, vectorization_mode="sync", render_mode="rgb_array", **dict(env_kwargs or {})
     )
     try:
@@ -73,17 +78,22 @@ def _record(env_id, seed, agent, episodes, env_kwargs) -> tuple[list[Image.Image
             agent = RandomAgent(envs.single_action_space)
         if getattr(agent, "needs_env_access", False):
             agent.bind(envs)
+        reset = reset_hook(agent)
         obs, _ = envs.reset(seed=seed)
-        if callable(getattr(agent, "reset", None)):
-            agent.reset(1, [seed])
+        if reset is not None:
+            reset(1, [seed])
         frames = [_framed(envs.envs[0].render(), _caption(lifetime))]
         finished = 0
-        while True:
-            obs, _, terminated, _, infos = envs.step(agent.act(obs))
-            finished += int(bool(infos["episode_done"][0]))
-            if terminated[0] or (episodes is not None and finished >= episodes):
-                break
-            frames.append(_framed(envs.envs[0].render(), _caption(lifetime)))
+        total = lifetime.episodes if episodes is None else min(episodes, lifetime.episodes)
+        with Progress(total, f"render {env_id}", "episodes", enabled=progress) as bar:
+            while True:
+                obs, _, terminated, _, infos = envs.step(agent.act(obs))
+                done = int(bool(infos["episode_done"][0]))
+                finished += done
+                bar.update(done)
+                if terminated[0] or (episodes is not None and finished >= episodes):
+                    break
+                frames.append(_framed(envs.envs[0].render(), _caption(lifetime)))
         fps = float(lifetime.metadata.get("render_fps") or 8)
     finally:
         envs.close()
@@ -91,11 +101,10 @@ def _record(env_id, seed, agent, episodes, env_kwargs) -> tuple[list[Image.Image
 
 
 def save_gif(frames: list[Image.Image], path: str | Path, fps: float = 8.0) -> Path:
-    """Write ``frames`` as a looping GIF at ``fps`` frames per second."""
+    """Write ``frames`` as a looping GIF at ``fps`` frames per second (``MIN_FPS`` to ``MAX_FPS``)."""
     if not frames:
         raise ValueError("no frames to save")
-    if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps!r}")
+    fps = check_float("fps", fps, minimum=MIN_FPS, maximum=MAX_FPS)
     path = Path(path)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=max(1, round(1000 / fps)), loop=0)
     return path
@@ -110,10 +119,13 @@ def render_lifetime_gif(
     episodes: int | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
     fps: float | None = None,
+    progress: bool = False,
 ) -> Path:
     """Record a lifetime (see :func:`record_lifetime`) and save it as a GIF at ``path``.
 
-    ``fps`` defaults to the env's ``metadata["render_fps"]`` (or 8).
+    ``fps`` defaults to the env's ``metadata["render_fps"]`` (or 8); it is checked before recording.
     """
-    frames, env_fps = _record(env_id, seed, agent, episodes, env_kwargs)
+    if fps is not None:
+        check_float("fps", fps, minimum=MIN_FPS, maximum=MAX_FPS)
+    frames, env_fps = _record(env_id, seed, agent, episodes, env_kwargs, progress)
     return save_gif(frames, path, env_fps if fps is None else fps)

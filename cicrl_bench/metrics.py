@@ -31,50 +31,112 @@ a lifetime (the AB loop) or across lifetimes (a fixed test set).
 
 ``delta_switch`` is NaN when no lifetime ever switches (a static schedule) and ``delta_adapt`` is
 NaN when every episode after the first is a switch (domain randomisation): the sets are empty and
-the means are undefined. Everything else is always finite. Malformed input raises ``ValueError`` /
-``TypeError`` naming the argument.
+the means are undefined. :func:`zero_by_construction` tells when a Δ is 0 whatever the agent does.
+Everything else is finite for any finite returns, up to float64's largest values (sums are formed
+on returns scaled by a power of two, so ``1e308`` gives ``1e308``, not ``inf``); only a Δ whose
+true value lies outside float64's range (returns spanning more than about ``1.8e308``) raises.
+Malformed input (complex, boolean or non-numeric returns, a wrong shape) raises ``TypeError`` /
+``ValueError`` naming the argument.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_choice, check_float, check_int, is_real, show
+
 METRIC_KEYS = ("zs_return", "seq_return", "delta_in_context", "delta_switch", "delta_adapt")
+DELTA_KEYS = ("delta_in_context", "delta_switch", "delta_adapt")
 ZS_MODES = ("first_encounter", "macro")
+
+#: Returns whose largest magnitude exceeds this bound divided by the number of cells are scaled
+#: by a power of two before summing, so that no sum (of returns or of their differences,
+#: bootstrap weights included) can overflow.
+_SAFE_SUM = 2.0**1020
 
 
 def _as_returns(returns) -> np.ndarray:
     try:
-        r = np.asarray(returns, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"returns must be a 2-D array of real numbers: {exc}") from None
+        raw = np.asarray(returns)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise ValueError(f"returns must be a 2-D array of real numbers: {exc}") from None
+    if raw.dtype.kind == "O":  # Python ints too large for int64, or mixed objects
+        bad = next((v for v in raw.ravel() if not is_real(v)), None)
+        if bad is not None:
+            raise TypeError(f"returns must hold real numbers, got an element {show(bad)}")
+        try:
+            raw = raw.astype(np.float64)
+        except OverflowError:
+            raise ValueError("returns holds an integer too large for a float64") from None
+    elif raw.dtype.kind not in "iuf":
+        raise TypeError(f"returns must hold real numbers (int or float), got dtype {raw.dtype}")
+    r = raw.astype(np.float64, copy=False)
     if r.ndim != 2:
         raise ValueError(f"returns must be 2-D [lifetimes, episodes], got shape {r.shape}")
     if r.size == 0:
         raise ValueError(f"returns is empty (shape {r.shape}); need at least one lifetime and one episode")
-    bad = np.argwhere(~np.isfinite(r))
-    if bad.size:
-        i, j = (int(x) for x in bad[0])
-        raise ValueError(f"returns[{i}, {j}] = {r[i, j]!r} is not finite ({len(bad)} non-finite entries)")
+    bad_at = np.argwhere(~np.isfinite(r))
+    if bad_at.size:
+        i, j = (int(x) for x in bad_at[0])
+        raise ValueError(f"returns[{i}, {j}] = {r[i, j]!r} is not finite ({len(bad_at)} non-finite entries)")
     return r
+
+
+def _scaled(r: np.ndarray) -> tuple[np.ndarray, int]:
+    """``(r × 2**-exp, exp)``, with ``exp`` 0 for ordinary returns.
+
+    Scaling by a power of two is exact and leaves every rounding of the sums unchanged, so the
+    metrics of scaled returns, scaled back, equal those of unscaled ones wherever the latter do
+    not overflow.
+    """
+    peak = float(np.max(np.abs(r)))
+    if peak <= _SAFE_SUM / r.size:
+        return r, 0
+    exp = math.frexp(peak)[1]
+    return r * math.ldexp(1.0, -exp), exp
+
+
+def _unscaled(name: str, value: float, exp: int) -> float:
+    if exp == 0 or math.isnan(value):
+        return value
+    try:
+        return math.ldexp(value, exp)
+    except OverflowError:
+        raise ValueError(f"{name} = {value!r} × 2**{exp} lies outside float64's range") from None
+
+
+def _unscaled_array(name: str, values: np.ndarray, exp: int) -> np.ndarray:
+    if exp == 0:
+        return values
+    with np.errstate(over="ignore"):
+        out = np.ldexp(values, exp)
+    if np.any(np.isinf(out)):
+        raise ValueError(f"{name} lies outside float64's range")
+    return out
 
 
 def _as_dynamics(dynamics, shape: tuple[int, ...]) -> np.ndarray:
     m = np.asarray(dynamics)
-    if m.dtype == np.bool_ or not np.issubdtype(m.dtype, np.integer):
+    if m.dtype.kind not in "iu":
         raise TypeError(f"dynamics must hold integer dynamics ids, got dtype {m.dtype}")
     if m.shape != shape:
         raise ValueError(f"dynamics has shape {m.shape} but returns has shape {shape}")
     return m
 
 
-def switch_mask(dynamics) -> np.ndarray:
-    """Boolean ``[D, E]`` mask of ``S'``: ``j > 0`` and ``M[i, j] != M[i, j-1]``."""
+def _as_dynamics_2d(dynamics) -> np.ndarray:
     m = np.asarray(dynamics)
     if m.ndim != 2:
         raise ValueError(f"dynamics must be 2-D [lifetimes, episodes], got shape {m.shape}")
+    return _as_dynamics(m, m.shape)
+
+
+def switch_mask(dynamics) -> np.ndarray:
+    """Boolean ``[D, E]`` mask of ``S'``: ``j > 0`` and ``M[i, j] != M[i, j-1]``."""
+    m = _as_dynamics_2d(dynamics)
     out = np.zeros(m.shape, dtype=bool)
     out[:, 1:] = m[:, 1:] != m[:, :-1]
     return out
@@ -82,12 +144,9 @@ def switch_mask(dynamics) -> np.ndarray:
 
 def first_encounter_mask(dynamics) -> np.ndarray:
     """Boolean ``[D, E]`` mask of ``S``: the earliest episode of each dynamic in each lifetime."""
-    m = np.asarray(dynamics)
-    if m.ndim != 2:
-        raise ValueError(f"dynamics must be 2-D [lifetimes, episodes], got shape {m.shape}")
+    m = _as_dynamics_2d(dynamics)
     _, codes = np.unique(m, return_inverse=True)
-    codes = codes.reshape(m.shape)
-    return _first_encounters(codes)
+    return _first_encounters(codes.reshape(m.shape))
 
 
 def _first_encounters(codes: np.ndarray) -> np.ndarray:
@@ -114,11 +173,33 @@ def phase_position(dynamics) -> np.ndarray:
     return pos
 
 
+def zero_by_construction(dynamics) -> dict[str, bool]:
+    """For each Δ metric, whether it is 0 whatever the returns: every episode it averages over is
+    the only first encounter of its dynamics across all lifetimes, i.e. its own zero-shot baseline.
+
+    This is Δ_Switch when no dynamics recurs (fresh procedural dynamics every phase, on a training
+    split), and every Δ under domain randomisation with fresh dynamics. A metric whose set is empty
+    (NaN) is not 0 by construction; it is undefined.
+    """
+    m = _as_dynamics_2d(dynamics)
+    _, codes = np.unique(m, return_inverse=True)
+    codes = codes.reshape(m.shape)
+    first = _first_encounters(codes)
+    encounters = np.bincount(codes[first])
+    own_baseline = first & (encounters[codes] == 1)
+    sw = switch_mask(m)
+    adapt = np.zeros_like(sw)
+    adapt[:, 1:] = ~sw[:, 1:]
+    sets = {"delta_in_context": np.ones_like(sw), "delta_switch": sw, "delta_adapt": adapt}
+    return {k: bool(mask.any() and own_baseline[mask].all()) for k, mask in sets.items()}
+
+
 @dataclass(frozen=True)
 class _Prepared:
     """Row-local quantities of a validated ``(R, M)`` pair, reusable across row weightings."""
 
-    returns: np.ndarray  # float64 [D, E]
+    returns: np.ndarray  # float64 [D, E], scaled by 2**-exp
+    exp: int  # see _scaled
     codes: np.ndarray  # dense dynamic codes [D, E]
     n_dynamics: int
     fe_rows: np.ndarray  # lifetime index of each first encounter
@@ -129,7 +210,7 @@ class _Prepared:
 
 
 def _prepare(returns, dynamics) -> _Prepared:
-    r = _as_returns(returns)
+    r, exp = _scaled(_as_returns(returns))
     m = _as_dynamics(dynamics, r.shape)
     uniq, codes = np.unique(m, return_inverse=True)
     codes = codes.reshape(m.shape)
@@ -140,6 +221,7 @@ def _prepare(returns, dynamics) -> _Prepared:
     adapt[:, 1:] = ~sw[:, 1:]
     return _Prepared(
         returns=r,
+        exp=exp,
         codes=codes,
         n_dynamics=len(uniq),
         fe_rows=rows,
@@ -166,8 +248,8 @@ def _masked_mean(weights: np.ndarray, values: np.ndarray, mask: np.ndarray) -> f
     return float(weights @ np.where(mask, values, 0.0).sum(axis=1)) / den
 
 
-def _metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
-    """The five metrics with lifetime ``i`` counted ``weights[i]`` times (bootstrap resampling)."""
+def _scaled_metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
+    """The five metrics of the scaled returns, lifetime ``i`` counted ``weights[i]`` times."""
     sums, counts, zs_k = _zs_by_code(p, weights)
     zs_return = float(sums.sum() / counts.sum()) if zs == "first_encounter" else float(zs_k[counts > 0].mean())
     diff = p.returns - zs_k[p.codes]
@@ -181,9 +263,13 @@ def _metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
     }
 
 
-def _check_zs(zs: str) -> None:
-    if zs not in ZS_MODES:
-        raise ValueError(f"zs must be one of {ZS_MODES}, got {zs!r}")
+def _metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
+    """The five metrics with lifetime ``i`` counted ``weights[i]`` times (bootstrap resampling)."""
+    return {k: _unscaled(k, v, p.exp) for k, v in _scaled_metrics(p, weights, zs).items()}
+
+
+def _check_zs(zs: str) -> str:
+    return check_choice("zs", zs, ZS_MODES)
 
 
 def compute_metrics(returns, dynamics, *, zs: str = "first_encounter") -> dict[str, float]:
@@ -204,55 +290,93 @@ def zero_shot_by_dynamic(returns, dynamics) -> dict[int, float]:
     p = _prepare(returns, dynamics)
     _, _, zs_k = _zs_by_code(p, np.ones(p.returns.shape[0]))
     ids = np.unique(np.asarray(dynamics))
-    return {int(k): float(v) for k, v in zip(ids, zs_k)}
+    return {int(k): _unscaled(f"R_ZS({int(k)})", float(v), p.exp) for k, v in zip(ids, zs_k)}
 
 
-def _zs_gap(p: _Prepared) -> np.ndarray:
-    _, _, zs_k = _zs_by_code(p, np.ones(p.returns.shape[0]))
+def _zs_gap(p: _Prepared, weights: np.ndarray | None = None) -> np.ndarray:
+    """``R − R_ZS(M)`` of the scaled returns, ``R_ZS`` under lifetime ``weights`` (default all 1)."""
+    _, _, zs_k = _zs_by_code(p, np.ones(p.returns.shape[0]) if weights is None else weights)
     return p.returns - zs_k[p.codes]
 
 
+def _check_max_len(max_len) -> int | None:
+    return None if max_len is None else check_int("max_len", max_len, minimum=1)
+
+
 def delta_by_phase_episode(returns, dynamics, max_len: int | None = 5) -> np.ndarray:
-    """Δ_t within a phase (seed Tables 7/11): ``out[t]`` is the mean of ``R − R_ZS(M)`` over the
-    episodes that are the ``(t+1)``-th of their phase.
+    """Δ_t within a phase (the CICRL paper's Tables 7/11): ``out[t]`` is the mean of ``R − R_ZS(M)``
+    over the episodes that are the ``(t+1)``-th of their phase.
 
     A phase starts at episode 0 and at each switch. ``max_len`` is the number of positions
     reported (``None``: up to the longest phase). Positions no episode reaches are NaN.
     """
+    max_len = _check_max_len(max_len)
     p = _prepare(returns, dynamics)
     pos = phase_position(p.codes)
     longest = int(pos.max()) + 1
-    if max_len is None:
-        max_len = longest
-    elif isinstance(max_len, bool) or not isinstance(max_len, (int, np.integer)) or max_len < 1:
-        raise ValueError(f"max_len must be a positive int or None, got {max_len!r}")
+    size = longest if max_len is None else max_len
     gap = _zs_gap(p)
-    out = np.full(int(max_len), np.nan)
-    for t in range(min(int(max_len), longest)):
+    out = np.full(size, np.nan)
+    for t in range(min(size, longest)):
         out[t] = gap[pos == t].mean()
-    return out
+    return _unscaled_array("delta_by_phase_episode", out, p.exp)
+
+
+def phase_episode_counts(dynamics, max_len: int | None = 5) -> np.ndarray:
+    """How many episodes are the ``(t+1)``-th of their phase, for ``t < max_len``: the sample size
+    behind each entry of :func:`delta_by_phase_episode`."""
+    max_len = _check_max_len(max_len)
+    pos = phase_position(dynamics)
+    counts = np.bincount(pos.ravel())
+    size = len(counts) if max_len is None else max_len
+    return np.pad(counts, (0, max(0, size - len(counts))))[:size]
 
 
 def delta_by_episode(returns, dynamics, *, baseline: str = "dynamic") -> np.ndarray:
-    """Δ_t by lifetime episode (seed Tables 8/9 report indices 5, 11, 17, 23, i.e. Ep 6/12/18/24).
+    """Δ_t by lifetime episode (the CICRL paper's Tables 8/9 report indices 5, 11, 17, 23, i.e.
+    Ep 6/12/18/24).
 
     ``baseline="dynamic"`` (default) averages ``R[:, j] − R_ZS(M[:, j])`` over lifetimes, the
     difference that section 4.3's Δ metrics use; ``baseline="zs"`` gives ``mean(R[:, j]) −
     ZS-Return`` (first-encounter formula), the scalar form appendix C.2.2 writes as ``R_t − ZS``.
     Returns a float array of length ``E``.
     """
+    check_choice("baseline", baseline, ("dynamic", "zs"))
     p = _prepare(returns, dynamics)
     if baseline == "dynamic":
-        return _zs_gap(p).mean(axis=0)
-    if baseline == "zs":
-        zs_return = _metrics(p, np.ones(p.returns.shape[0]), "first_encounter")["zs_return"]
-        return p.returns.mean(axis=0) - zs_return
-    raise ValueError(f"baseline must be 'dynamic' or 'zs', got {baseline!r}")
+        out = _zs_gap(p).mean(axis=0)
+    else:
+        zs_return = _scaled_metrics(p, np.ones(p.returns.shape[0]), "first_encounter")["zs_return"]
+        out = p.returns.mean(axis=0) - zs_return
+    return _unscaled_array("delta_by_episode", out, p.exp)
 
 
 def mean_return_by_episode(returns) -> np.ndarray:
     """Mean return over lifetimes of each inner episode: the adaptation curve, length ``E``."""
-    return _as_returns(returns).mean(axis=0)
+    r, exp = _scaled(_as_returns(returns))
+    return _unscaled_array("mean_return_by_episode", r.mean(axis=0), exp)
+
+
+def check_bootstrap_args(n_boot: int, confidence: float, seed: int) -> tuple[int, float, int]:
+    """``(n_boot, confidence, seed)`` checked: a positive int, a level in (0, 1), an int >= 0."""
+    return (
+        check_int("n_boot", n_boot, minimum=1),
+        check_float("confidence", confidence, minimum=0.0, maximum=1.0, min_open=True, max_open=True),
+        check_int("seed", seed, minimum=0),
+    )
+
+
+def percentile_interval(samples: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The central ``confidence`` percentile interval of ``samples`` (NaNs left out; ``(nan, nan)``
+    when nothing is left), with numpy's default linear interpolation, as rliable's percentile
+    intervals."""
+    s = np.asarray(samples, dtype=np.float64)
+    s = s[np.isfinite(s)]
+    if s.size == 0:
+        return (float("nan"), float("nan"))
+    tail = (1.0 - confidence) / 2.0
+    low, high = np.quantile(s, [tail, 1.0 - tail])
+    return (float(low), float(high))
 
 
 def bootstrap_ci(
@@ -270,28 +394,21 @@ def bootstrap_ci(
     ``seed`` (so the interval is reproducible) and recomputes every metric on them, ``R_ZS``
     included. Returns ``{metric: (low, high)}``. A replicate where a Δ is undefined (no switch or
     no non-switch episode among the drawn rows) is left out of that metric's interval; a metric
-    undefined on every replicate gets ``(nan, nan)``.
+    undefined on every replicate gets ``(nan, nan)``. For several results (training seeds,
+    agents) see :mod:`cicrl_bench.compare`.
     """
     _check_zs(zs)
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot must be a positive int, got {n_boot!r}")
-    if not 0.0 < float(confidence) < 1.0:
-        raise ValueError(f"confidence must lie strictly between 0 and 1, got {confidence!r}")
+    n_boot, confidence, seed = check_bootstrap_args(n_boot, confidence, seed)
     p = _prepare(returns, dynamics)
     d = p.returns.shape[0]
     rng = np.random.default_rng(seed)
-    samples = {k: np.empty(int(n_boot)) for k in METRIC_KEYS}
-    for b in range(int(n_boot)):
+    samples = {k: np.empty(n_boot) for k in METRIC_KEYS}
+    for b in range(n_boot):
         weights = np.bincount(rng.integers(0, d, size=d), minlength=d).astype(np.float64)
-        for k, v in _metrics(p, weights, zs).items():
+        for k, v in _scaled_metrics(p, weights, zs).items():
             samples[k][b] = v
-    tail = (1.0 - float(confidence)) / 2.0
     out = {}
     for k, s in samples.items():
-        s = s[np.isfinite(s)]
-        if s.size == 0:
-            out[k] = (float("nan"), float("nan"))
-        else:
-            low, high = np.quantile(s, [tail, 1.0 - tail])
-            out[k] = (float(low), float(high))
+        low, high = percentile_interval(s, confidence)
+        out[k] = (_unscaled(k, low, p.exp), _unscaled(k, high, p.exp))
     return out

@@ -8,10 +8,11 @@ An agent is any object with
   vector env's action space expects (an int array of shape ``(num_envs,)`` for discrete actions,
   ``(num_envs, *shape)`` for boxes). A lifetime is one gymnasium episode, so memory an agent keeps
   must survive ``episode_start`` (an inner episode starting), not be wiped by it.
-* ``reset(num_envs, seeds)`` (optional): called once per batch of lifetimes, right after the
-  vector env is reset; ``seeds[i]`` is the seed of the lifetime in slot ``i``. Clear memory here,
-  and seed per-lifetime randomness from ``seeds`` so the agent behaves the same on a lifetime
-  whatever batch or shard it lands in.
+* ``reset(num_envs, seeds)`` or ``reset(num_envs)`` (optional, either form): called once per batch
+  of lifetimes, right after the vector env is reset; ``seeds[i]`` is the seed of the lifetime in
+  slot ``i``. Clear memory here, and seed per-lifetime randomness from ``seeds`` so the agent
+  behaves the same on a lifetime whatever batch or shard it lands in. The evaluator inspects the
+  signature once and passes ``seeds`` only to a hook that takes a second argument.
 * ``needs_env_access = True`` with ``bind(envs)`` (optional): for privileged agents (oracles)
   that read the hidden dynamics. The evaluator then uses a ``SyncVectorEnv`` and calls
   ``bind(envs)`` before the batch's reset, so ``envs.envs[i].unwrapped`` is reachable.
@@ -28,12 +29,16 @@ not depend on state built up in earlier batches.
 from __future__ import annotations
 
 import copy
+import inspect
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import concatenate, create_empty_array
+
+from .._checks import check_bool, check_optional_int
 
 #: Mixed with a lifetime seed to seed an agent's own randomness, so that it draws a stream
 #: independent of the environment's, which is seeded with the lifetime seed itself.
@@ -50,6 +55,34 @@ class Agent(Protocol):
 def agent_name(agent: Any) -> str:
     """The agent's ``name`` attribute, or its class name."""
     return str(getattr(agent, "name", None) or type(agent).__name__)
+
+
+def reset_hook(agent: Any) -> Callable[[int, Sequence[int]], None] | None:
+    """The agent's optional ``reset`` as a ``(num_envs, seeds)`` callable, or ``None`` without one.
+
+    Accepts both documented forms, ``reset(num_envs, seeds)`` and ``reset(num_envs)``; a hook that
+    takes neither raises ``TypeError`` naming the agent (before any lifetime is run).
+    """
+    reset = getattr(agent, "reset", None)
+    if reset is None:
+        return None
+    if not callable(reset):
+        raise TypeError(f"agent {type(agent).__name__}: reset must be a method reset(num_envs[, seeds]), got {reset!r}")
+    try:
+        signature = inspect.signature(reset)
+    except (TypeError, ValueError):  # a builtin without a signature: trust the two-argument form
+        return reset
+    for args in ((1, [0]), (1,)):
+        try:
+            signature.bind(*args)
+        except TypeError:
+            continue
+        if len(args) == 2:
+            return reset
+        return lambda num_envs, seeds: reset(num_envs)
+    raise TypeError(
+        f"agent {type(agent).__name__}: reset{signature} must accept reset(num_envs, seeds) or reset(num_envs)"
+    )
 
 
 def agent_seed(lifetime_seed: int) -> int:
@@ -78,10 +111,14 @@ class RandomAgent:
     """Uniformly random actions from ``action_space``, seeded per lifetime.
 
     Each slot samples from its own copy of the space seeded with :func:`agent_seed` of that
-    slot's lifetime seed, so a lifetime's actions do not depend on batching or sharding.
+    slot's lifetime seed, so a lifetime's actions do not depend on batching or sharding. For a
+    ``Discrete`` space each slot draws a block of actions at a time from its space's generator,
+    which gives exactly the actions one ``sample()`` per step would, at a fraction of the cost.
     """
 
     name = "random"
+    #: Actions a slot draws at once from a ``Discrete`` space.
+    BLOCK = 256
 
     def __init__(self, action_space: spaces.Space):
         if not isinstance(action_space, spaces.Space):
@@ -97,12 +134,22 @@ class RandomAgent:
             space = copy.deepcopy(self.action_space)
             space.seed(agent_seed(s))
             self._spaces.append(space)
-        self._out = create_empty_array(self.action_space, num_envs)
+        self._out: Any = create_empty_array(self.action_space, num_envs)
+        self._block = np.empty((num_envs, 0), dtype=np.int64)
+        self._t = 0
 
     def act(self, observations: Any) -> Any:
         if not self._spaces:
             raise RuntimeError("RandomAgent.act called before reset(num_envs, seeds)")
-        return concatenate(self.action_space, [s.sample() for s in self._spaces], self._out).copy()
+        if isinstance(self.action_space, spaces.Discrete):
+            if self._t == self._block.shape[1]:
+                n, start = int(self.action_space.n), int(self.action_space.start)
+                self._block = np.stack([start + s.np_random.integers(n, size=self.BLOCK) for s in self._spaces])
+                self._t = 0
+            self._t += 1
+            return self._block[:, self._t - 1].astype(self.action_space.dtype)
+        out: Any = concatenate(self.action_space, [s.sample() for s in self._spaces], self._out)
+        return out.copy()
 
 
 class SB3Agent:
@@ -114,20 +161,28 @@ class SB3Agent:
     Feed-forward models ignore the state. The model's observation space must be the env's
     ``Dict`` (use ``MultiInputPolicy`` / ``MultiInputLstmPolicy``).
 
-    ``deterministic=False`` samples from torch's global generator, which this adapter does not
+    ``torch_threads`` (default 1) is passed to ``torch.set_num_threads`` at every ``reset``, i.e.
+    in each process that runs lifetimes: small-batch inference is fastest on one thread, and
+    several shards on one machine must not oversubscribe its cores. ``None`` leaves torch's setting
+    alone. ``deterministic=False`` samples from torch's global generator, which this adapter does not
     seed: such a run is reproducible only under the same ``torch.manual_seed`` and batching.
     """
 
-    def __init__(self, model: Any, deterministic: bool = True, name: str | None = None):
+    def __init__(self, model: Any, deterministic: bool = True, name: str | None = None, torch_threads: int | None = 1):
         if not callable(getattr(model, "predict", None)):
             raise TypeError(f"SB3Agent needs a model with a predict() method, got {type(model).__name__}")
         self.model = model
-        self.deterministic = bool(deterministic)
+        self.deterministic = check_bool("deterministic", deterministic)
         self.name = name or type(model).__name__
+        self.torch_threads = check_optional_int("torch_threads", torch_threads, minimum=1)
         self._state: Any = None
         self._starts: np.ndarray | None = None
 
     def reset(self, num_envs: int, seeds: Sequence[int]) -> None:
+        # A torch model has imported torch (also in a worker that unpickled it); the core never does.
+        torch = sys.modules.get("torch")
+        if self.torch_threads is not None and torch is not None and torch.get_num_threads() != self.torch_threads:
+            torch.set_num_threads(self.torch_threads)
         self._state = None
         self._starts = np.ones(num_envs, dtype=bool)
 
