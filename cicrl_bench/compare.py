@@ -244,7 +244,7 @@ class Comparison:
             pairing = "paired on the same lifetimes" if self.paired[(name, base)] else "unpaired (different lifetimes)"
             lines.append("")
             lines.append(f"{name} − {base} ({pairing})")
-            lines.append(f"  {'score':<14}{'difference':>11}   {level:<27} P({name} > {base})")
+            lines.append(f"  {'score':<14}{'difference':>11}   {level:<30} P({name} > {base})")
             for key in SCORE_KEYS:
                 d, pi = diffs[key], self.improvement[(name, base)][key]
                 if d.zero_by_construction:
@@ -252,7 +252,7 @@ class Comparison:
                     continue
                 interval = f"[{format_number(d.low)}, {format_number(d.high)}]"
                 poi = f"{_rate(pi.value)}  [{_rate(pi.low)}, {_rate(pi.high)}]"
-                lines.append(f"  {SCORE_LABELS[key]:<14}{format_number(d.value):>11}   {interval:<27} {poi}")
+                lines.append(f"  {SCORE_LABELS[key]:<14}{format_number(d.value):>11}   {interval:<30} {poi}")
         if any(e.zero_by_construction for est in self.estimates.values() for e in est.values()):
             lines.append("")
             lines.append(
@@ -450,9 +450,10 @@ def _warnings(groups: Mapping[str, list[EvaluationResult]], tasks: Mapping[str, 
         )
     single = [g for g, members in groups.items() if all(sum(task_key(r) == t for r in members) < 2 for t in tasks[g])]
     if single:
+        poi = ", and P(X > Y) only says which run scored higher" if len(groups) > 1 else ""
         out.append(
-            f"{', '.join(single)}: one run per task, so intervals cover the lifetimes only, not training seeds, "
-            "and P(X > Y) only says which run scored higher; compare several training runs per agent"
+            f"{', '.join(single)}: one run per task, so intervals cover the lifetimes only, not training seeds{poi}; "
+            "compare several training runs per agent"
         )
     for g in groups:
         if g != base and set(tasks[g]) != set(tasks[base]):

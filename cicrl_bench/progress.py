@@ -71,7 +71,8 @@ class Progress:
     ``update(n)`` counts ``n`` more units done; ``note(text)`` sets a short status shown beside the
     count; ``close()`` (or leaving a ``with`` block) writes the final state. ``enabled=False``
     makes every call a no-op, so callers need no branches. Off a terminal a line is written at
-    most every ``interval`` seconds (``0``: at every update). ``clock`` is the time source.
+    most every ``interval`` seconds (default :data:`DEFAULT_INTERVAL`; ``0``: at every update).
+    ``clock`` is the time source.
     """
 
     def __init__(
@@ -81,14 +82,14 @@ class Progress:
         unit: str = "it",
         *,
         stream: IO[str] | None = None,
-        interval: float = DEFAULT_INTERVAL,
+        interval: float | None = None,
         enabled: bool = True,
         clock: Callable[[], float] = time.monotonic,
     ):
         self.total = check_optional_int("total", total, minimum=0)
         self.desc = check_str("desc", desc)
         self.unit = check_str("unit", unit)
-        self.interval = check_float("interval", interval, minimum=0.0)
+        self.interval = check_float("interval", DEFAULT_INTERVAL if interval is None else interval, minimum=0.0)
         self.enabled = bool(enabled)
         self.stream = stream if stream is not None else sys.stderr
         self.done = 0
@@ -161,6 +162,8 @@ class Progress:
     def _write(self, now: float) -> None:
         self._last_line = now
         try:
+            if self.stream is sys.stderr:  # keep the order of lines when both streams go to one log
+                sys.stdout.flush()
             self.stream.write(self.line(now) + "\n")
             self.stream.flush()
         except (OSError, ValueError):  # a closed or broken stream must not stop the job

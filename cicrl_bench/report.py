@@ -128,7 +128,7 @@ def plot_phase_delta(comparison: Comparison, path: str | Path) -> Path:
             color=COLORS[i % len(COLORS)],
             yerr=np.where(np.isfinite(err), np.maximum(err, 0.0), 0.0),
             capsize=3,
-            label=f"{name} (bars: {comparison.interval_label()})",
+            label=f"{name} (error bars: {comparison.interval_label()})",
         )
         for x, y, hi, n in zip(positions[reached], delta[reached], high[reached], counts[reached]):
             top = hi if np.isfinite(hi) else y

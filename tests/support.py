@@ -135,3 +135,30 @@ def gaps(ks):
             out.append(run)
             run = 1
     return out
+
+
+def synthetic_result(returns, dynamics, *, successes=None, agent="agent", seed=0, env_kwargs=None, **metadata):
+    """An :class:`~cicrl_bench.evaluation.EvaluationResult` built from ``R`` and ``M`` matrices directly
+    (switch flags follow ``M``; every episode lasts one step)."""
+    from cicrl_bench.evaluation import EvaluationResult
+    from cicrl_bench.metrics import switch_mask
+
+    r = np.asarray(returns, dtype=np.float64)
+    m = np.asarray(dynamics, dtype=np.int64)
+    s = np.zeros(r.shape, dtype=bool) if successes is None else np.asarray(successes, dtype=bool)
+    sw = switch_mask(m)
+    records = [
+        (i, j, int(m[i, j]), bool(sw[i, j]), float(r[i, j]), 1, bool(s[i, j]))
+        for i in range(r.shape[0])
+        for j in range(r.shape[1])
+    ]
+    meta = {
+        "env_id": TINY_ID,
+        "env_kwargs": env_kwargs or {},
+        "seed": seed,
+        "num_lifetimes": r.shape[0],
+        "agent": agent,
+        "cicrl_bench_version": "test",
+        **metadata,
+    }
+    return EvaluationResult(records, meta)

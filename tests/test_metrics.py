@@ -11,8 +11,10 @@ from cicrl_bench.metrics import (
     delta_by_phase_episode,
     first_encounter_mask,
     mean_return_by_episode,
+    phase_episode_counts,
     phase_position,
     switch_mask,
+    zero_by_construction,
     zero_shot_by_dynamic,
 )
 
@@ -186,3 +188,77 @@ def test_bad_options_raise():
         bootstrap_ci(R_SWITCH, M_SWITCH, confidence=1.0)
     with pytest.raises(ValueError, match="n_boot"):
         bootstrap_ci(R_SWITCH, M_SWITCH, n_boot=0)
+
+
+@pytest.mark.parametrize(
+    "returns",
+    [
+        [[1.0 + 2.0j, 0.5]],
+        np.array([[1.0 + 0.0j, 0.5]]),
+        [[True, False]],
+        np.array([[1, 2]], dtype=object) + np.array([[0, 1j]], dtype=object),
+    ],
+)
+def test_complex_boolean_and_non_real_returns_are_refused(returns):
+    with pytest.raises(TypeError, match="returns must hold real numbers"):
+        compute_metrics(returns, [[0, 0]])
+
+
+def test_huge_integer_returns_name_the_argument():
+    with pytest.raises(ValueError, match="returns holds an integer too large"):
+        compute_metrics([[10**400, 1]], [[0, 0]])
+
+
+def test_returns_near_the_float_limit_give_finite_metrics():
+    big = 1e308
+    r = [[big, big, big], [big, -big, big]]
+    m = [[0, 0, 1], [2, 2, 2]]
+    metrics = compute_metrics(r, m)
+    assert metrics["zs_return"] == pytest.approx(big)
+    assert metrics["seq_return"] == pytest.approx(big / 6 * 4)
+    assert all(math.isfinite(v) for v in metrics.values())
+    np.testing.assert_allclose(mean_return_by_episode(r), [big, 0.0, big])
+    assert np.isfinite(delta_by_episode(r, m)).all()
+    ci = bootstrap_ci([[big, big], [big, big]], [[0, 0], [1, 1]], n_boot=20)
+    assert ci["seq_return"] == (big, big)
+
+
+def test_a_delta_beyond_the_float_range_raises_naming_it():
+    # R_ZS(0) = -1e308 and a later episode of the phase earns +1e308: the true Δ_Adapt is 2e308.
+    with pytest.raises(ValueError, match="delta_adapt"):
+        compute_metrics([[-1e308, 1e308]], [[0, 0]])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"seed": -1}, ValueError, "seed must be an int >= 0, got -1"),
+        ({"seed": 1.5}, TypeError, "seed must be an int"),
+        ({"n_boot": True}, TypeError, "n_boot must be an int"),
+        ({"confidence": 0.0}, ValueError, "confidence must be a finite number > 0"),
+        ({"confidence": "high"}, TypeError, "confidence"),
+        ({"zs": 3}, TypeError, "zs must be one of"),
+    ],
+)
+def test_bootstrap_arguments_are_named_in_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        bootstrap_ci(R_SWITCH, M_SWITCH, **{"n_boot": 5, **kwargs})
+
+
+def test_zero_by_construction_flags_deltas_whose_episodes_are_their_own_baseline():
+    fresh = [[0, 0, 1, 1], [2, 3, 3, 3]]  # every dynamics met once: switches are unique first encounters
+    assert zero_by_construction(fresh) == {"delta_in_context": False, "delta_switch": True, "delta_adapt": False}
+    assert compute_metrics(np.random.default_rng(0).random((2, 4)), fresh)["delta_switch"] == 0.0
+    dr = [[0, 1, 2], [3, 4, 5]]
+    assert zero_by_construction(dr) == {"delta_in_context": True, "delta_switch": True, "delta_adapt": False}
+    recurring = [[0, 0, 1, 1], [1, 1, 0, 0]]  # the same two dynamics in both lifetimes
+    assert not any(zero_by_construction(recurring).values())
+    static = [[7, 7], [7, 7]]  # no switch: Δ_Switch is undefined, not 0
+    assert not zero_by_construction(static)["delta_switch"]
+
+
+def test_phase_episode_counts_are_the_sample_sizes_of_the_phase_curve():
+    assert phase_episode_counts(M_SWITCH, max_len=3).tolist() == [5, 3, 0]
+    assert phase_episode_counts(M_SWITCH, max_len=None).tolist() == [5, 3]
+    with pytest.raises(ValueError, match="max_len"):
+        phase_episode_counts(M_SWITCH, max_len=0)
