@@ -241,9 +241,9 @@ class Comparison:
                 else:
                     lines.append(f"  {SCORE_LABELS[key]:<14}{fmt(est.value):>9}   [{fmt(est.low)}, {fmt(est.high)}]")
         for (name, base), diffs in self.differences.items():
-            pairing = "paired on the same lifetimes" if self.paired[(name, base)] else "unpaired (different lifetimes)"
+            pairing = "paired on the same lifetimes" if self.paired[(name, base)] else "unpaired: different lifetimes"
             lines.append("")
-            lines.append(f"{name} − {base} ({pairing})")
+            lines.append(f"{name} − {base}, {pairing}")
             lines.append(f"  {'score':<14}{'difference':>11}   {level:<30} P({name} > {base})")
             for key in SCORE_KEYS:
                 d, pi = diffs[key], self.improvement[(name, base)][key]

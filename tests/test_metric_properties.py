@@ -22,9 +22,12 @@ from cicrl_bench.metrics import (
 PROPERTY = settings(max_examples=100, deadline=None)
 
 
+SMALL_IDS = st.integers(0, 4)
+
+
 @st.composite
-def lifetimes(draw, ids=st.integers(0, 4)):
-    """``(R, M)``: 1–6 lifetimes of 1–8 episodes."""
+def lifetimes(draw, ids=SMALL_IDS):
+    """``(R, M)``: 1–6 lifetimes of 1–8 episodes, dynamics ids drawn from ``ids``."""
     d = draw(st.integers(1, 6))
     e = draw(st.integers(1, 8))
     r = draw(st.lists(st.integers(-1024, 1024), min_size=d * e, max_size=d * e))
@@ -124,4 +127,3 @@ def test_a_delta_flagged_zero_by_construction_is_zero(data):
     for key, zero in zero_by_construction(m).items():
         if zero:
             assert metrics[key] == 0.0
-

@@ -239,19 +239,24 @@ class EvaluationResult:
         """
         path = Path(path)
         text = json.dumps(self.to_json_dict(), default=repr, allow_nan=False) + "\n"
-        if path.exists() and not stat.S_ISREG(path.stat().st_mode):
-            if path.is_dir():
-                raise IsADirectoryError(21, "Is a directory", str(path))
-            path.write_text(text, encoding="utf-8")  # a device or pipe: written in place
-            return path
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
+            if path.exists() and not stat.S_ISREG(path.stat().st_mode):
+                if path.is_dir():
+                    raise IsADirectoryError(21, "Is a directory", str(path))
+                path.write_text(text, encoding="utf-8")  # a device or pipe: written in place
+                return path
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            try:
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    f.write(text)
+                os.replace(tmp, path)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+                raise
+        except OSError as exc:
+            if exc.filename is None or exc.filename != str(path):  # name the target, not a temporary file
+                raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
             raise
         return path
 
