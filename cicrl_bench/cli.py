@@ -346,7 +346,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if split is not None:
         print(f"split {split!r}: {SPLIT_MEANINGS.get(split, 'a split this version does not describe')}")
     print()
-    _print_comparison(compare([result], n_boot=args.n_boot, confidence=args.confidence, seed=args.ci_seed))
+    _print_comparison(
+        compare([result], n_boot=args.n_boot, confidence=args.confidence, seed=args.ci_seed, curves=False)
+    )
     print(f"\nwrote {out}")
     return 0
 
@@ -385,6 +387,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         n_boot=args.n_boot,
         confidence=args.confidence,
         seed=args.ci_seed,
+        curves=paths is not None,
         progress=not args.quiet,
     )
     _print_comparison(comparison)

@@ -289,6 +289,7 @@ def compare(
     confidence: float = 0.95,
     seed: int = 0,
     phase_positions: int = PHASE_POSITIONS,
+    curves: bool = True,
     progress: bool = False,
 ) -> Comparison:
     """Aggregate, interval, difference and probability of improvement of every score.
@@ -296,8 +297,9 @@ def compare(
     ``results``: evaluation results, grouped by label (see :func:`group_results`), or a mapping
     ``{group: [results]}``. Every other group is compared with ``baseline`` (default: the first
     group). ``n_boot`` replicates of the stratified bootstrap described in the module docstring,
-    seeded with ``seed``, give ``confidence`` percentile intervals. ``progress`` shows the
-    replicates on stderr.
+    seeded with ``seed``, give ``confidence`` percentile intervals. ``curves`` also estimates the
+    adaptation and phase curves that :mod:`cicrl_bench.report` plots (for groups whose runs share
+    one lifetime length). ``progress`` shows the replicates on stderr.
     """
     check_choice("aggregate", aggregate, AGGREGATES)
     n_boot, confidence, seed = check_bootstrap_args(n_boot, confidence, seed)
@@ -355,7 +357,7 @@ def compare(
     poi_samples: dict[tuple[str, str], dict[str, list[float]]] = {p: {k: [] for k in SCORE_KEYS} for p in pairs}
     curve_samples: dict[str, list[np.ndarray]] = {g: [] for g in groups}
     phase_samples: dict[str, list[np.ndarray]] = {g: [] for g in groups}
-    curved = {g for g in groups if len({r.episodes for r in groups[g]}) == 1}
+    curved = {g for g in groups if curves and len({r.episodes for r in groups[g]}) == 1}
 
     with Progress(n_boot, "bootstrap", "replicates", enabled=progress) as bar:
         for _ in range(n_boot):
@@ -377,8 +379,11 @@ def compare(
                     samples[g][k].append(_aggregate(rep[g][k], aggregate))
                 if g in curved:
                     chosen = [cells[g][t][i] for t in tasks[g] for i in picks[(g, t)]]
-                    curve_samples[g].append(np.mean([run.curve(weights[key]) for run, key in chosen], axis=0))
-                    phase_samples[g].append(_nanmean([run.phase(weights[key]) for run, key in chosen]))
+                    drawn = {id(run): (run, key) for run, key in chosen}
+                    curve = {i: run.curve(weights[key]) for i, (run, key) in drawn.items()}
+                    phase = {i: run.phase(weights[key]) for i, (run, key) in drawn.items()}
+                    curve_samples[g].append(np.mean([curve[id(run)] for run, _ in chosen], axis=0))
+                    phase_samples[g].append(_nanmean([phase[id(run)] for run, _ in chosen]))
             for g, b in pairs:
                 common = [t for t in tasks[g] if t in tasks[b]]
                 for k in SCORE_KEYS:

@@ -195,6 +195,35 @@ def zero_by_construction(dynamics) -> dict[str, bool]:
 
 
 @dataclass(frozen=True)
+class _Cells:
+    """A set of ``(i, j)`` coordinates summarised per (lifetime, dynamic): ``count`` cells of dynamic
+    ``code`` in lifetime ``row`` with returns summing to ``total``. Weighted sums of ``R − R_ZS(M)``
+    over the set then cost one pass over these groups, not over the whole matrix."""
+
+    row: np.ndarray
+    code: np.ndarray
+    count: np.ndarray
+    total: np.ndarray
+
+    @classmethod
+    def of(cls, mask: np.ndarray, codes: np.ndarray, returns: np.ndarray, n_dynamics: int) -> _Cells:
+        rows, cols = np.nonzero(mask)
+        keys = rows.astype(np.int64) * n_dynamics + codes[rows, cols]
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        return cls(
+            row=uniq // n_dynamics,
+            code=uniq % n_dynamics,
+            count=np.bincount(inverse, minlength=len(uniq)).astype(np.float64),
+            total=np.bincount(inverse, weights=returns[rows, cols], minlength=len(uniq)),
+        )
+
+    def gap(self, weights: np.ndarray, zs_k: np.ndarray) -> tuple[float, float]:
+        """``(Σ w_i (R_ij − R_ZS(M_ij)), Σ w_i)`` over the set."""
+        w = weights[self.row]
+        return float(w @ (self.total - self.count * zs_k[self.code])), float(w @ self.count)
+
+
+@dataclass(frozen=True)
 class _Prepared:
     """Row-local quantities of a validated ``(R, M)`` pair, reusable across row weightings."""
 
@@ -205,8 +234,10 @@ class _Prepared:
     fe_rows: np.ndarray  # lifetime index of each first encounter
     fe_codes: np.ndarray  # dynamic code of each first encounter
     fe_returns: np.ndarray  # return of each first encounter
-    switch: np.ndarray  # bool [D, E]
-    adapt: np.ndarray  # bool [D, E]
+    row_sums: np.ndarray  # R summed over each lifetime
+    every: _Cells  # all coordinates
+    switch: _Cells  # S'
+    adapt: _Cells  # A
 
 
 def _prepare(returns, dynamics) -> _Prepared:
@@ -214,6 +245,7 @@ def _prepare(returns, dynamics) -> _Prepared:
     m = _as_dynamics(dynamics, r.shape)
     uniq, codes = np.unique(m, return_inverse=True)
     codes = codes.reshape(m.shape)
+    n = len(uniq)
     first = _first_encounters(codes)
     rows, cols = np.nonzero(first)
     sw = switch_mask(m)
@@ -223,12 +255,14 @@ def _prepare(returns, dynamics) -> _Prepared:
         returns=r,
         exp=exp,
         codes=codes,
-        n_dynamics=len(uniq),
+        n_dynamics=n,
         fe_rows=rows,
         fe_codes=codes[rows, cols],
         fe_returns=r[rows, cols],
-        switch=sw,
-        adapt=adapt,
+        row_sums=r.sum(axis=1),
+        every=_Cells.of(np.ones_like(sw), codes, r, n),
+        switch=_Cells.of(sw, codes, r, n),
+        adapt=_Cells.of(adapt, codes, r, n),
     )
 
 
@@ -241,25 +275,20 @@ def _zs_by_code(p: _Prepared, weights: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return sums, counts, means
 
 
-def _masked_mean(weights: np.ndarray, values: np.ndarray, mask: np.ndarray) -> float:
-    den = float(weights @ mask.sum(axis=1))
-    if den == 0.0:
-        return float("nan")
-    return float(weights @ np.where(mask, values, 0.0).sum(axis=1)) / den
-
-
 def _scaled_metrics(p: _Prepared, weights: np.ndarray, zs: str) -> dict[str, float]:
     """The five metrics of the scaled returns, lifetime ``i`` counted ``weights[i]`` times."""
     sums, counts, zs_k = _zs_by_code(p, weights)
     zs_return = float(sums.sum() / counts.sum()) if zs == "first_encounter" else float(zs_k[counts > 0].mean())
-    diff = p.returns - zs_k[p.codes]
     n_cells = float(weights.sum()) * p.returns.shape[1]
+    gap_all, _ = p.every.gap(weights, zs_k)
+    gap_switch, n_switch = p.switch.gap(weights, zs_k)
+    gap_adapt, n_adapt = p.adapt.gap(weights, zs_k)
     return {
         "zs_return": zs_return,
-        "seq_return": float(weights @ p.returns.sum(axis=1)) / n_cells,
-        "delta_in_context": float(weights @ diff.sum(axis=1)) / n_cells,
-        "delta_switch": _masked_mean(weights, diff, p.switch),
-        "delta_adapt": _masked_mean(weights, diff, p.adapt),
+        "seq_return": float(weights @ p.row_sums) / n_cells,
+        "delta_in_context": gap_all / n_cells,
+        "delta_switch": gap_switch / n_switch if n_switch else math.nan,
+        "delta_adapt": gap_adapt / n_adapt if n_adapt else math.nan,
     }
 
 
