@@ -556,3 +556,14 @@ def test_sharded_progress_arrives_from_the_workers_as_episodes_finish(capsys, mo
     done = [int(line.split(": ")[1].split("/")[0]) for line in lines]
     assert done[-1] == 6 * TINY_EPISODES and "6/6 lifetimes" in lines[-1]
     assert len(set(done)) > 3  # more steps than the two shards
+
+
+def test_the_documented_example_is_a_valid_results_file(repo_root, tmp_path):
+    text = (repo_root / "docs" / "results-format.md").read_text()
+    example = text.split("```json\n")[1].split("```")[0]
+    path = tmp_path / "example.json"
+    path.write_text(example)
+    result = EvaluationResult.load(path)
+    assert result.returns.shape == (1, 2) and math.isnan(result.metrics["delta_switch"])
+    jsonschema = pytest.importorskip("jsonschema")
+    jsonschema.validate(json.loads(example), json.loads(SCHEMA_PATH.read_text()))
