@@ -137,6 +137,7 @@ def test_malformed_command_lines_exit_with_usage(argv, capsys):
     assert "usage" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_subprocess_evaluate_then_report(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(TESTS_DIR)]))
     results = tmp_path / "r.json"

@@ -215,6 +215,7 @@ def test_sb3_agent_carries_state_across_inner_episodes():
     assert len(model.calls) > TINY_EPISODES  # the lifetime spans several inner episodes
 
 
+@pytest.mark.slow
 def test_recurrent_ppo_agent_end_to_end():
     sb3_contrib = pytest.importorskip("sb3_contrib")
     env = gym.make(TINY_ID)

@@ -94,6 +94,7 @@ def _send_from_a_process(reporter, n):
     reporter.close()
 
 
+@pytest.mark.slow
 def test_the_relay_collects_counts_from_threads_and_spawned_processes(monkeypatch):
     monkeypatch.setattr(Reporter, "every", 0.0)
     with Relay() as relay:

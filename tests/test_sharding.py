@@ -39,6 +39,7 @@ def _agents():
     return {"random": RandomAgent(spaces.Discrete(3)), "context": CallableAgent(context_policy)}
 
 
+@pytest.mark.slow
 def test_process_pool_matches_serial(serial):
     # "spawn" starts bare workers: the env id's module part makes them register the env.
     ctx = multiprocessing.get_context("spawn")
@@ -71,6 +72,7 @@ def test_too_many_shards_is_an_error():
         evaluate(_agents()["random"], TINY_MODULE_ID, num_lifetimes=2, seed=0, executor=pool, shards=3)
 
 
+@pytest.mark.slow
 def test_dask_distributed_matches_serial(serial):
     distributed = pytest.importorskip("distributed")
     with (
