@@ -216,10 +216,11 @@ class Comparison:
     def table(self) -> str:
         """Per group: every score with its interval; per pair: the difference and ``P(X > Y)``."""
         level = self.interval_label()
-        lines = [
-            f"{self.aggregate.upper() if self.aggregate == 'iqm' else self.aggregate} over runs × tasks, "
-            f"{level} ({self.n_boot:,} replicates over runs and lifetimes)"
-        ]
+        if all(len(results) == 1 for results in self.groups.values()):
+            lines = [f"scores of each results file, {level} ({self.n_boot:,} replicates over lifetimes)"]
+        else:
+            name = "IQM" if self.aggregate == "iqm" else self.aggregate
+            lines = [f"{name} over runs × tasks, {level} ({self.n_boot:,} replicates over runs and lifetimes)"]
         for name, results in self.groups.items():
             tasks = self.tasks[name]
             runs = len(results)
@@ -318,7 +319,7 @@ def compare(
     out.warnings.extend(_warnings(groups, tasks, base))
 
     # Cells: group -> task -> [(run, lifetime-set key)].
-    cells = {
+    cells: _CellMap = {
         g: {t: [(run, _lifetime_key(run.result)) for run in rs if task_key(run.result) == t] for t in tasks[g]}
         for g, rs in runs.items()
     }
@@ -329,28 +330,9 @@ def compare(
             raise ValueError(f"groups {g!r} and {b!r} share no task; nothing to compare")
         out.paired[(g, b)] = all(len({key for _, key in cells[g][t] + cells[b][t]}) == 1 for t in common)
 
-    def evaluate(weights: Mapping[tuple[str, str], np.ndarray], picks: Mapping[tuple[str, str], list[int]]):
-        """Scores of every group (aggregated) and of every cell, under lifetime weights and run picks."""
-        memo: dict[int, dict[str, float]] = {}
-
-        def run_scores(run: _Run, key: tuple[str, str]) -> dict[str, float]:
-            if id(run) not in memo:
-                memo[id(run)] = run.scores(weights[key])
-            return memo[id(run)]
-
-        per_cell: dict[str, dict[str, dict[str, list[float]]]] = {}
-        for g, by_task in cells.items():
-            per_cell[g] = {k: {} for k in SCORE_KEYS}
-            for t, members in by_task.items():
-                chosen = [members[i] for i in picks[(g, t)]]
-                scored = [run_scores(run, key) for run, key in chosen]
-                for k in SCORE_KEYS:
-                    per_cell[g][k][t] = [s[k] for s in scored]
-        return per_cell
-
     ones = {key: np.ones(n) for key, n in set_size.items()}
     identity = {(g, t): list(range(len(m))) for g, by_task in cells.items() for t, m in by_task.items()}
-    point = evaluate(ones, identity)
+    point = _cell_scores(cells, ones, identity)
     rng = np.random.default_rng(seed)
     samples: dict[str, dict[str, list[float]]] = {g: {k: [] for k in SCORE_KEYS} for g in groups}
     diff_samples: dict[tuple[str, str], dict[str, list[float]]] = {p: {k: [] for k in SCORE_KEYS} for p in pairs}
@@ -373,17 +355,17 @@ def compare(
                 for g, by_task in cells.items()
                 for t, m in by_task.items()
             }
-            rep = evaluate(weights, picks)
+            rep = _cell_scores(cells, weights, picks)
             for g in groups:
                 for k in SCORE_KEYS:
                     samples[g][k].append(_aggregate(rep[g][k], aggregate))
                 if g in curved:
                     chosen = [cells[g][t][i] for t in tasks[g] for i in picks[(g, t)]]
                     drawn = {id(run): (run, key) for run, key in chosen}
-                    curve = {i: run.curve(weights[key]) for i, (run, key) in drawn.items()}
-                    phase = {i: run.phase(weights[key]) for i, (run, key) in drawn.items()}
-                    curve_samples[g].append(np.mean([curve[id(run)] for run, _ in chosen], axis=0))
-                    phase_samples[g].append(_nanmean([phase[id(run)] for run, _ in chosen]))
+                    curve_of = {i: run.curve(weights[key]) for i, (run, key) in drawn.items()}
+                    phase_of = {i: run.phase(weights[key]) for i, (run, key) in drawn.items()}
+                    curve_samples[g].append(np.mean([curve_of[id(run)] for run, _ in chosen], axis=0))
+                    phase_samples[g].append(_nanmean([phase_of[id(run)] for run, _ in chosen]))
             for g, b in pairs:
                 common = [t for t in tasks[g] if t in tasks[b]]
                 for k in SCORE_KEYS:
@@ -417,6 +399,30 @@ def compare(
         counts = np.sum([run.phase_counts[:, :phase_positions].sum(axis=0) for run, _ in chosen], axis=0)
         out.curves[g] = (mean, *_band(curve_samples[g], confidence))
         out.phases[g] = (phase, *_band(phase_samples[g], confidence), counts)
+    return out
+
+
+_CellMap = dict[str, dict[str, list[tuple[_Run, tuple[str, str]]]]]
+
+
+def _cell_scores(
+    cells: _CellMap, weights: Mapping[tuple[str, str], np.ndarray], picks: Mapping[tuple[str, str], list[int]]
+) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """``{group: {score: {task: [score of each picked run]}}}`` under the lifetime ``weights`` of each
+    set of shared lifetimes and the run ``picks`` of each (group, task) cell."""
+    memo: dict[int, dict[str, float]] = {}  # a run drawn twice in a replicate has one score
+    out: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for g, by_task in cells.items():
+        out[g] = {k: {} for k in SCORE_KEYS}
+        for t, members in by_task.items():
+            scored = []
+            for i in picks[(g, t)]:
+                run, key = members[i]
+                if id(run) not in memo:
+                    memo[id(run)] = run.scores(weights[key])
+                scored.append(memo[id(run)])
+            for k in SCORE_KEYS:
+                out[g][k][t] = [sc[k] for sc in scored]
     return out
 
 
