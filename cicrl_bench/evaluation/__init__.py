@@ -6,7 +6,7 @@
 """
 
 from .agents import Agent, CallableAgent, RandomAgent, SB3Agent
-from .result import EpisodeRecord, EvaluationResult, format_metrics
+from .result import EpisodeRecord, EvaluationResult, ResultError, format_metrics
 from .runner import evaluate
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "EpisodeRecord",
     "EvaluationResult",
     "RandomAgent",
+    "ResultError",
     "SB3Agent",
     "evaluate",
     "format_metrics",
