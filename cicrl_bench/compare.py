@@ -11,8 +11,8 @@ Edge of the Statistical Precipice"):
   computed exactly as ``rliable.metrics.aggregate_iqm`` / ``aggregate_mean`` / ``aggregate_median``;
 * **stratified bootstrap** percentile intervals: every replicate resamples each group's runs with
   replacement *within each task*, as ``rliable.library.StratifiedBootstrap`` does; here it also
-  resamples the lifetimes of each task (one draw per task and replicate, shared by every run on
-  it), because a CICRL score is itself an average over a sample of lifetimes. With one run per
+  resamples lifetimes (one draw per set of shared lifetimes and replicate, used by every run on
+  them), because a CICRL score is itself an average over a sample of lifetimes. With one run per
   task the interval reflects lifetimes only; with one run and one task it is exactly
   :func:`cicrl_bench.metrics.bootstrap_ci`;
 * **probability of improvement** ``P(X > Y)``: per task, the Mann–Whitney probability that a run

@@ -6,6 +6,7 @@ The tiny env lives in ``support.py`` (importable as ``support:CICRLTest/Tiny-v0`
 import concurrent.futures as cf
 import json
 import math
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -545,18 +546,25 @@ def test_progress_counts_inner_episodes_and_lifetimes_with_rate_and_eta(capsys, 
     assert any("ETA" in line for line in lines[:-1])
 
 
+class _SlowContextAgent:
+    """The context policy, 40 ms a step: shards last long enough for progress to arrive mid-way."""
+
+    def act(self, observations):
+        time.sleep(0.04)
+        return context_policy(observations)
+
+
 def test_sharded_progress_arrives_from_the_workers_as_episodes_finish(capsys, monkeypatch):
     monkeypatch.setattr(progress_module, "DEFAULT_INTERVAL", 0.0)
     monkeypatch.setattr(progress_module.Reporter, "every", 0.0)
     with cf.ThreadPoolExecutor(max_workers=2) as pool:
-        result = evaluate(
-            RandomAgent(spaces.Discrete(3)), TINY_ID, num_lifetimes=6, seed=0, executor=pool, shards=2, progress=True
-        )
-    assert result == evaluate(RandomAgent(spaces.Discrete(3)), TINY_ID, num_lifetimes=6, seed=0, progress=False)
+        result = evaluate(_SlowContextAgent(), TINY_ID, num_lifetimes=6, seed=0, executor=pool, shards=2, progress=True)
+    serial = evaluate(CallableAgent(context_policy), TINY_ID, num_lifetimes=6, seed=0, progress=False)
+    assert result.records == serial.records
     lines = capsys.readouterr().err.splitlines()
     done = [int(line.split(": ")[1].split("/")[0]) for line in lines]
     assert done[-1] == 6 * TINY_EPISODES and "6/6 lifetimes" in lines[-1]
-    assert len(set(done)) > 3  # more steps than the two shards
+    assert any(n % (3 * TINY_EPISODES) for n in done)  # counts between whole shards: reported as episodes end
 
 
 def test_the_documented_example_is_a_valid_results_file(repo_root, tmp_path):
