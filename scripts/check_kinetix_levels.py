@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-import cicrl_bench.kinetix.controllers  # noqa: F401  (registers the scripted solutions)
+from cicrl_bench.kinetix.controllers import replay_solution, run_policy
 from cicrl_bench.kinetix.level import load
 from cicrl_bench.kinetix.physics import PhysicsProfile
 from cicrl_bench.kinetix.render import PixelRenderer
-from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation, replay_solution, run_policy
+from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 ZERO = np.zeros(ACTION_LOW.shape)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cicrl_bench.kinetix import level as lv
+from cicrl_bench.kinetix.controller_params import CONTROLLER_PARAMS
 from cicrl_bench.kinetix.generator import generate_level
 from cicrl_bench.resources import levels_dir
 
@@ -51,9 +52,18 @@ BROKEN = [
     (("bodies", 1, "radius"), "big", "bodies[1].radius: must be a number, got string 'big'"),
     (("bodies", 0, "fixed"), 1, "bodies[0].fixed: must be true or false"),
     (("bodies", 3, "friction"), -1, "bodies[3].friction: must be >= 0, got -1"),
-    (("bodies", 0, "density"), -2.0, "bodies[0].density: must be > 0, got -2.0"),
-    (("bodies", 2, "density"), 0, "bodies[2].density: must be > 0, got 0"),
-    (("bodies", 1, "radius"), 0.0, "bodies[1].radius: must be > 0"),
+    (("bodies", 0, "density"), -2.0, "bodies[0].density: must be >= 0.01, got -2.0"),
+    (("bodies", 2, "density"), 0, "bodies[2].density: must be >= 0.01, got 0"),
+    (("bodies", 2, "density"), 1e308, "bodies[2].density: must be <= 100, got 1e+308"),
+    (("bodies", 1, "radius"), 0.0, "bodies[1].radius: must be >= 0.01"),
+    (("bodies", 1, "radius"), 1e-300, "bodies[1].radius: must be >= 0.01, got 1e-300"),
+    (("bodies", 1, "friction"), 1e9, "bodies[1].friction: must be <= 10"),
+    (("bodies", 1, "angle"), 1e300, "bodies[1].angle: must be <= 6.28319"),
+    (("physics", "motor_power"), 1e300, "physics.motor_power: must be <= 100000"),
+    (("physics", "thruster_power"), 1e12, "physics.thruster_power: must be <= 1000"),
+    (("physics", "base_friction"), 11, "physics.base_friction: must be <= 10"),
+    (("joints", 0, "motor", "power"), 1e-300, "joints[0].motor.power: must be >= 0.01"),
+    (("name",), "n" * 65, "name: must have at most 64 characters"),
     (("bodies", 0, "vertices"), ARROW, "bodies[0].vertices: polygon is not convex"),
     (("bodies", 0, "vertices"), PENTAGRAM, "bodies[0].vertices: polygon is self-intersecting"),
     (("bodies", 0, "vertices"), [[0, 0], [1, 0], [2, 0]], "bodies[0].vertices: degenerate polygon"),
@@ -107,8 +117,8 @@ def test_integers_too_large_for_a_float_are_rejected():
     with pytest.raises(lv.LevelError, match=r"^z\.json: bodies\[0\]\.position\[0\]: must be finite, got an integer"):
         lv.loads(json.dumps(data), source="z.json")
     data = example_dict()
-    data["solution"] = {"controller": "constant", "params": {"action": [0] * 6, "gain": -(10**400)}}
-    with pytest.raises(lv.LevelError, match=r"^z\.json: solution\.params\.gain: must be finite"):
+    data["solution"] = {"controller": "cycle", "params": {"actions": [[0] * 6], "hold": -(10**400)}}
+    with pytest.raises(lv.LevelError, match=r"^z\.json: solution\.params\.hold: must be in 1\.\.256, got an integer"):
         lv.loads(json.dumps(data), source="z.json")
 
 
@@ -133,6 +143,42 @@ def test_repeated_keys_are_rejected_with_their_path(old, new, field):
         lv.loads(text.replace(old, new, 1), source="k.json")
 
 
+MAZE = levels_dir() / "kinetix" / "maze.json"
+
+
+def _with_params(update, drop=()):
+    data = json.loads(MAZE.read_text())
+    data["solution"]["params"].update(update)
+    for key in drop:
+        del data["solution"]["params"][key]
+    return json.dumps(data)
+
+
+@pytest.mark.parametrize(
+    "update, drop, message",
+    [
+        ({}, ("hover",), r"solution\.params\.hover: missing required parameter of controller 'follow_path'"),
+        ({"speed": "fast"}, (), r"solution\.params\.speed: must be a number, got string 'fast'"),
+        ({"speed": [1]}, (), r"solution\.params\.speed: must be a number, got array"),
+        ({"speed": 99.0}, (), r"solution\.params\.speed: must be <= 10, got 99\.0"),
+        ({"up_slot": 2}, (), r"solution\.params\.up_slot: must be in 0\.\.1, got 2"),
+        ({"up_slot": 0.5}, (), r"solution\.params\.up_slot: must be an integer, got number 0\.5"),
+        ({"up_slot": True}, (), r"solution\.params\.up_slot: must be an integer, got boolean True"),
+        ({"body": "ghost"}, (), r"solution\.params\.body: no body with id 'ghost'"),
+        ({"body": 7}, (), r"solution\.params\.body: must be a string, got number 7"),
+        ({"path": [[1.0, 2.0], [0.5, 1.0]]}, (), r"solution\.params\.path\[1\]\[0\]: x must increase"),
+        ({"path": [[1.0, 2.0], [2.0, "x"]]}, (), r"solution\.params\.path\[1\]\[1\]: must be a number"),
+        ({"path": [[1.0, 2.0]]}, (), r"solution\.params\.path: must have at least 2 entries"),
+        ({"path": {"x": 1}}, (), r"solution\.params\.path: must be an array, got object"),
+        ({"gain": 1.0}, (), r"solution\.params\.gain: unknown key \(allowed: body, hover, path"),
+    ],
+    ids=lambda v: v if isinstance(v, str) else None,
+)
+def test_controller_params_are_checked_at_load_with_their_field_path(update, drop, message):
+    with pytest.raises(lv.LevelError, match=rf"^m\.json: {message}"):
+        lv.loads(_with_params(update, drop), source="m.json")
+
+
 def test_solution_controller_is_checked_at_load(tmp_path):
     data = example_dict()
     data["solution"] = {"controller": "no_such_controller"}
@@ -142,8 +188,29 @@ def test_solution_controller_is_checked_at_load(tmp_path):
         lv.load(path)
     data["solution"] = {"controller": "cycle", "params": {"actions": [[0, 0, 0, 0, 0, 0]], "hold": 0}}
     path.write_text(json.dumps(data))
-    with pytest.raises(lv.LevelError, match=rf"^{re.escape(str(path))}: solution\.params\.hold: must be an int"):
+    with pytest.raises(lv.LevelError, match=rf"^{re.escape(str(path))}: solution\.params\.hold: must be in 1\.\.256"):
         lv.load(path)
+    data["solution"] = {"controller": "constant", "params": {"action": [0, 0, 0, 0, 2, 0]}}
+    path.write_text(json.dumps(data))
+    with pytest.raises(lv.LevelError, match=r"solution\.params\.action\[4\]: must be <= 1, got 2"):
+        lv.load(path)
+
+
+def test_controller_defaults_are_filled_in_and_round_trip(tmp_path):
+    level = lv.load(MAZE)
+    assert set(level.solution.params) == set(CONTROLLER_PARAMS["follow_path"])
+    lv.save(level, tmp_path / "maze.json")
+    assert lv.load(tmp_path / "maze.json") == level
+    hover = lv.load(levels_dir() / "kinetix" / "thrust_balance.json").solution.params
+    assert hover["angle_gain"] == CONTROLLER_PARAMS["hover"]["angle_gain"].default
+
+
+def test_every_declared_controller_has_a_policy_and_every_policy_a_declaration():
+    from cicrl_bench.kinetix.controller_params import KINDS
+    from cicrl_bench.kinetix.controllers import CONTROLLERS
+
+    assert set(CONTROLLERS) == set(CONTROLLER_PARAMS)
+    assert {p.kind for params in CONTROLLER_PARAMS.values() for p in params.values()} <= set(KINDS)
 
 
 def test_green_and_blue_may_not_be_joined():

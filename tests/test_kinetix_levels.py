@@ -5,18 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cicrl_bench.kinetix.controllers  # noqa: F401  (registers the scripted solutions)
+from cicrl_bench.kinetix.controllers import replay_solution, run_policy
 from cicrl_bench.kinetix.level import EPISODE_STEPS, SIZE_CAPS, load
 from cicrl_bench.kinetix.physics import PhysicsProfile
 from cicrl_bench.kinetix.render import SymbolicFeatures
-from cicrl_bench.kinetix.simulator import (
-    ACTION_HIGH,
-    ACTION_LOW,
-    Simulation,
-    replay_solution,
-    run_policy,
-    solution_policy,
-)
+from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 PATHS = sorted(LEVEL_DIR.glob("*.json"))
@@ -77,17 +70,3 @@ def test_random_actions_keep_observations_finite(path):
             features = SymbolicFeatures(sim)
         sim.step(rng.uniform(ACTION_LOW, ACTION_HIGH))
         assert np.all(np.isfinite(features.features()))
-
-
-def test_controller_rejects_bad_params_by_name():
-    from dataclasses import replace
-
-    level = load(LEVEL_DIR / "maze.json")
-    params = dict(level.solution.params, path=[[1.0, 2.0], [0.5, 1.0]])
-    bad = replace(level, solution=replace(level.solution, params=params))
-    with pytest.raises(ValueError, match=r"solution\.params\.path"):
-        solution_policy(bad)
-    params = dict(level.solution.params, body="nobody")
-    policy = solution_policy(replace(level, solution=replace(level.solution, params=params)))
-    with pytest.raises(ValueError, match=r"solution\.params\.body"):
-        policy(Simulation(level, PhysicsProfile(level.physics)))

@@ -8,8 +8,9 @@ import pytest
 
 from cicrl_bench.kinetix import level as lv
 from cicrl_bench.kinetix import physics as ph
+from cicrl_bench.kinetix.controllers import replay_solution
 from cicrl_bench.kinetix.generator import interpenetrating_pairs
-from cicrl_bench.kinetix.simulator import Simulation, replay_solution
+from cicrl_bench.kinetix.simulator import Simulation
 from cicrl_bench.resources import levels_dir
 
 ZERO = np.zeros(6)
@@ -158,11 +159,12 @@ def test_jointed_bodies_do_not_collide():
     assert abs((c - a).length - 0.6) < 0.05  # no contact pushed them apart
 
 
-def test_sampled_parameters_stay_inside_table4():
+def test_sampled_profiles_stay_inside_table4_and_reach_the_simulation():
+    """Table 4 through the path the env takes: ``sample_profile`` → ``PhysicsProfile.objects`` → pymunk."""
     rng = np.random.default_rng(0)
-    draws = [ph.sample_physics(rng, 7) for _ in range(3000)]
+    profiles = [ph.sample_profile(rng) for _ in range(2000)]
     g = {
-        k: np.array([getattr(d.globals, k) for d in draws])
+        k: np.array([getattr(p.globals, k) for p in profiles])
         for k in ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")
     }
     ranges = {k: (a * s, b * s) for k, (_, a, b, s) in ph.TABLE4.items()}
@@ -173,12 +175,27 @@ def test_sampled_parameters_stay_inside_table4():
     assert ph.MOTOR_SPEED_RANGE[0] <= g["motor_speed"].min() and g["motor_speed"].max() <= ph.MOTOR_SPEED_RANGE[1]
     # log-uniform: the median is the geometric mean of the range
     assert np.median(g["thruster_power"]) == pytest.approx(10 * math.sqrt(0.2 * 5.0), rel=0.1)
-    for name, attr in (("density", "density_scale"), ("friction", "friction"), ("restitution", "restitution")):
-        v = np.concatenate([getattr(d, attr) for d in draws])
-        assert v.shape == (3000 * 7,)
+    objects = np.array([np.stack(p.objects([1.0] * 4, [0.5] * 4, [0.0] * 4), axis=1) for p in profiles])
+    boundary = np.array([p.boundary() for p in profiles])
+    for k, name in enumerate(("density", "friction", "restitution")):
+        v = objects[:, :, k].ravel()
         assert ranges[name][0] <= v.min() and v.max() <= ranges[name][1]
-    with pytest.raises(ValueError, match="n_objects"):
-        ph.sample_physics(rng, -1)
+        assert v.max() - v.min() > 0.9 * (ranges[name][1] - ranges[name][0])
+    for k, name in ((0, "friction"), (1, "restitution")):
+        assert ranges[name][0] <= boundary[:, k].min() and boundary[:, k].max() <= ranges[name][1]
+    # the drawn values are the ones the simulation's shapes carry
+    level = drop_onto("neutral")
+    profile = profiles[0]
+    sim = Simulation(level, profile)
+    density, friction, restitution = profile.objects([1.0] * 3, [1.0] * 3, [0.0] * 3)
+    base = profile.globals.base_friction
+    for i, shape in enumerate(sim.shapes):
+        assert shape.density == pytest.approx(density[i])
+        assert shape.friction == pytest.approx(base * friction[i]) and shape.elasticity == restitution[i]
+    floor = [s for s in sim.space.shapes if s.body is sim.space.static_body]
+    assert floor and all(s.friction == pytest.approx(base * profile.boundary()[0]) for s in floor)
+    assert all(s.elasticity == profile.boundary()[1] for s in floor)
+    assert sim.space.gravity == (0.0, -profile.globals.gravity)
 
 
 def test_profile_objects_depend_only_on_seed_and_index():
@@ -208,6 +225,7 @@ def test_drift_is_linear_between_start_and_end(alpha):
     assert ph.DRIFT_START["friction"] == 0.1 and ph.DRIFT_END["friction"] == 1.5
     _, fr, rest = p.objects([1.0], [0.7], [0.9])
     assert fr[0] == 0.7 and rest[0] == p.restitution
+    assert p.boundary() == (ph.BOUNDARY_FRICTION, p.restitution)  # the floor and walls bounce too
     with pytest.raises(ValueError, match="alpha"):
         ph.drift_physics(1.5)
 

@@ -128,20 +128,44 @@ def test_render_and_spaces():
 
 
 @pytest.mark.parametrize(
-    "kwargs, field",
+    "kwargs, error, field",
     [
-        ({"split": "val"}, "split"),
-        ({"obs_mode": "rgb"}, "obs_mode"),
-        ({"image_size": 8}, "image_size"),
-        ({"dense_reward": -1.0}, "dense_reward"),
-        ({"substeps": 0}, "substeps"),
-        ({"max_steps": 0}, "max_steps"),
-        ({"size": "XL"}, "size"),
-        ({"level_every": 0}, "level_every"),
-        ({"levels": ["no_such_level"]}, "levels"),
-        ({"levels": "example_car"}, "levels"),
+        ({"split": "val"}, ValueError, "split"),
+        ({"split": 3}, TypeError, "split"),
+        ({"obs_mode": "rgb"}, ValueError, "obs_mode"),
+        ({"image_size": 8}, ValueError, "image_size"),
+        ({"image_size": 10**9}, ValueError, "image_size"),
+        ({"image_size": 64.0}, TypeError, "image_size"),
+        ({"render_size": 10**6}, ValueError, "render_size"),
+        ({"dense_reward": -1.0}, ValueError, "dense_reward"),
+        ({"dense_reward": "0.2"}, TypeError, "dense_reward"),
+        ({"dense_reward": 0.1 + 1j}, TypeError, "dense_reward"),
+        ({"substeps": 0}, ValueError, "substeps"),
+        ({"max_steps": 0}, ValueError, "max_steps"),
+        ({"size": "XL"}, ValueError, "size"),
+        ({"level_every": 0}, ValueError, "level_every"),
+        ({"levels": ["no_such_level"]}, ValueError, "levels"),
+        ({"levels": ["a" * 5000]}, ValueError, "levels"),
+        ({"levels": ["bad\0name"]}, ValueError, "levels"),
+        ({"levels": []}, ValueError, "levels"),
+        ({"levels": "example_car"}, TypeError, "levels"),
+        ({"levels": [3]}, TypeError, "levels"),
     ],
 )
-def test_bad_arguments_name_the_argument(kwargs, field):
-    with pytest.raises(ValueError, match=f"^{field}: "):
+def test_bad_arguments_name_the_argument(kwargs, error, field):
+    with pytest.raises(error, match=f"^{field} "):
         KinetixWorld(**kwargs)
+
+
+def test_numpy_scalars_are_accepted_like_python_scalars():
+    world = KinetixWorld(
+        split="test",
+        levels=["example_car"],
+        dense_reward=np.float32(0.2),
+        image_size=np.int64(64),
+        substeps=np.int32(2),
+        max_steps=np.int16(50),
+        level_every=np.uint8(3),
+    )
+    assert world.dense_reward == pytest.approx(0.2) and type(world.image_size) is int
+    assert world.observation_space.shape == (64, 64, 3)

@@ -1,11 +1,55 @@
 """Kinetix-NS: 2-D rigid-body physics tasks (make green touch blue, avoid red) on pymunk.
 
-Modules: :mod:`~cicrl_bench.kinetix.level` (scene model and JSON format),
-:mod:`~cicrl_bench.kinetix.physics` (physics parameters, Table 4 sampling, drift),
-:mod:`~cicrl_bench.kinetix.simulator` (one inner episode), :mod:`~cicrl_bench.kinetix.render`
-(pixel and symbolic observations), :mod:`~cicrl_bench.kinetix.generator` (procedural
-training levels) and :mod:`~cicrl_bench.kinetix.world` (the domain the lifetime drives).
+Layers, each importing only those before it:
+
+1. :mod:`~cicrl_bench.kinetix.constants` (world, controls, episode length) and
+   :mod:`~cicrl_bench.kinetix.physics` (physics parameters, contact rules, Table 4 sampling,
+   drift) — plain numpy;
+2. :mod:`~cicrl_bench.kinetix.controller_params` (controller parameters as data) and
+   :mod:`~cicrl_bench.kinetix.level` (the scene model and its JSON format) — pure data and
+   validation, no physics engine;
+3. :mod:`~cicrl_bench.kinetix.simulator` (one inner episode on pymunk);
+4. :mod:`~cicrl_bench.kinetix.controllers` (stored solutions and scripted controllers),
+   :mod:`~cicrl_bench.kinetix.render` (pixel and symbolic observations) and
+   :mod:`~cicrl_bench.kinetix.generator` (procedural training levels);
+5. :mod:`~cicrl_bench.kinetix.world` (the domain the lifetime drives) and
+   :mod:`~cicrl_bench.kinetix.env` (the gymnasium environment).
+
+The names below are imported on first use, so ``import cicrl_bench.kinetix.level`` does not load
+pymunk.
 """
 
-# Registers the scripted controllers that some shipped levels name as their solution.
-from cicrl_bench.kinetix import controllers as _controllers  # noqa: F401
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "KinetixEnv": "env",
+    "KinetixWorld": "world",
+    "level_pool": "world",
+    "Level": "level",
+    "LevelError": "level",
+    "load": "level",
+    "loads": "level",
+    "save": "level",
+    "GlobalPhysics": "physics",
+    "PhysicsProfile": "physics",
+    "TABLE4": "physics",
+    "drift_physics": "physics",
+    "sample_profile": "physics",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

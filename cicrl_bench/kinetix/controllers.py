@@ -1,11 +1,20 @@
-"""Scripted feedback controllers that solve the balancing test levels.
+"""Stored solutions as policies: the scripted controllers and the replay of a level's solution.
+
+A policy is a function ``sim -> action`` of a :class:`~cicrl_bench.kinetix.simulator.Simulation`.
+A level's stored solution (:class:`~cicrl_bench.kinetix.level.Solution`) is either an action
+list or the name of one of the controllers below; names are resolved here, when the solution is
+*run*. Their parameters are declared as data in :mod:`cicrl_bench.kinetix.controller_params` and
+checked when the level is *loaded*, so the policies below trust them.
 
 An unstable system (a pole on a cart, a lopsided platform on two thrusters) cannot be solved
-robustly by a stored action sequence: a one-step delay grows into a fall. These controllers
-read the simulation state and close the loop, so the stored solutions of such levels still
-succeed when the level is played a step late. Importing this module registers them with
-:func:`cicrl_bench.kinetix.simulator.register_controller`:
+robustly by a stored action sequence: a one-step delay grows into a fall. The feedback
+controllers read the simulation state and close the loop, so the stored solutions of such
+levels still succeed when the level is played a step late.
 
+``constant``
+    ``action`` at every step.
+``cycle``
+    Loops through ``actions``, each held ``hold`` steps.
 ``balance_pole``
     Keeps a pole hinged on a thruster-driven cart upright while the cart travels to
     ``target_x``. Params: ``cart``, ``pole`` (body ids), ``right_slot``, ``left_slot``
@@ -24,72 +33,62 @@ succeed when the level is played a step late. Importing this module registers th
     profile ``y(x)``: the up thruster tracks the path height just ahead, the right
     thruster holds ``speed`` (m/s) while the body is within 0.35 m of the path height and
     lets it coast otherwise. Params: ``body`` (id), ``up_slot``, ``right_slot``, ``path``
-    (2+ points ``[x, y]`` with increasing x), ``speed`` (> 0), ``hover`` (the up-thrust level
+    (2+ points ``[x, y]`` with increasing x), ``speed`` (m/s), ``hover`` (the up-thrust level
     in [0, 1] that balances gravity).
-
-Parameter errors are :class:`ValueError` naming ``solution.params.<key>``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
-from cicrl_bench.kinetix.level import NUM_MOTOR_SLOTS, NUM_THRUSTER_SLOTS
-from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation, register_controller
+from cicrl_bench._checks import check_int
+from cicrl_bench.kinetix.constants import ACTION_SIZE, NUM_MOTOR_SLOTS
+from cicrl_bench.kinetix.level import Level, LevelError
+from cicrl_bench.kinetix.physics import PhysicsProfile
+from cicrl_bench.kinetix.simulator import Simulation
 
-__all__ = ["balance_pole", "follow_path", "hover"]
+__all__ = ["CONTROLLERS", "Policy", "replay_solution", "run_policy", "solution_policy"]
 
 Policy = Callable[[Simulation], np.ndarray]
 
 
-def _number(
-    params: Mapping, key: str, default: float | None = None, lo: float | None = None, hi: float | None = None
-) -> float:
-    if key not in params:
-        if default is None:
-            raise ValueError(f"solution.params.{key}: missing required parameter")
-        return default
-    v = params[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-        raise ValueError(f"solution.params.{key}: must be a finite number, got {v!r}")
-    if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"solution.params.{key}: must be in [{lo}, {hi}], got {v!r}")
-    return float(v)
+def _body(sim: Simulation, body_id: str):
+    return sim.bodies[sim.level.body_index(body_id)]
 
 
-def _slot(params: Mapping, key: str) -> int:
-    v = params.get(key)
-    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < NUM_THRUSTER_SLOTS:
-        raise ValueError(f"solution.params.{key}: must be a thruster slot 0..{NUM_THRUSTER_SLOTS - 1}, got {v!r}")
-    return NUM_MOTOR_SLOTS + v
+def _thruster(slot: int) -> int:
+    return NUM_MOTOR_SLOTS + slot
 
 
-def _body(sim: Simulation, params: Mapping, key: str):
-    ref = params.get(key)
-    try:
-        return sim.bodies[sim.level.body_index(ref)]
-    except (KeyError, TypeError):
-        raise ValueError(f"solution.params.{key}: no body with id {ref!r} in level {sim.level.name!r}") from None
+def constant(params: Mapping[str, Any]) -> Policy:
+    """The same action at every step."""
+    action = np.asarray(params["action"], dtype=np.float64)
+    return lambda sim: action
 
 
-def balance_pole(params: Mapping) -> Policy:
+def cycle(params: Mapping[str, Any]) -> Policy:
+    """Loop through the actions, each held ``hold`` steps."""
+    actions = np.asarray(params["actions"], dtype=np.float64)
+    hold = params["hold"]
+    return lambda sim: actions[(sim.steps // hold) % len(actions)]
+
+
+def balance_pole(params: Mapping[str, Any]) -> Policy:
     """Cart-pole balancing with a commanded lean that carries the cart to ``target_x``."""
-    right, left = _slot(params, "right_slot"), _slot(params, "left_slot")
-    target = _number(params, "target_x")
-    k_angle = _number(params, "angle_gain", 12.0, lo=0.0)
-    k_spin = _number(params, "spin_gain", 2.0, lo=0.0)
-    k_x = _number(params, "lean_per_metre", 0.08, lo=0.0)
-    k_v = _number(params, "lean_per_speed", 0.12, lo=0.0)
-    max_lean = _number(params, "max_lean", 0.12, lo=0.0)
+    right, left = _thruster(params["right_slot"]), _thruster(params["left_slot"])
+    target, max_lean = params["target_x"], params["max_lean"]
+    k_angle, k_spin = params["angle_gain"], params["spin_gain"]
+    k_x, k_v = params["lean_per_metre"], params["lean_per_speed"]
 
     def policy(sim: Simulation) -> np.ndarray:
-        cart, pole = _body(sim, params, "cart"), _body(sim, params, "pole")
+        cart, pole = _body(sim, params["cart"]), _body(sim, params["pole"])
         # a pole leaning right (negative angle) makes the cart chase it rightwards
         lean = np.clip(k_x * (cart.position.x - target) + k_v * cart.velocity.x, -max_lean, max_lean)
         u = k_angle * (pole.angle - lean) + k_spin * pole.angular_velocity
-        a = np.zeros(ACTION_LOW.shape)
+        a = np.zeros(ACTION_SIZE)
         a[right] = np.clip(-u, 0.0, 1.0)
         a[left] = np.clip(u, 0.0, 1.0)
         return a
@@ -97,23 +96,19 @@ def balance_pole(params: Mapping) -> Policy:
     return policy
 
 
-def hover(params: Mapping) -> Policy:
+def hover(params: Mapping[str, Any]) -> Policy:
     """Attitude and lateral-position control of a body carried by two upward thrusters."""
-    left, right = _slot(params, "left_slot"), _slot(params, "right_slot")
-    target = _number(params, "target_x")
-    thrust = _number(params, "thrust", lo=0.0, hi=1.0)
-    bias = _number(params, "bias", 0.0, lo=-1.0, hi=1.0)
-    k_angle = _number(params, "angle_gain", 2.0, lo=0.0)
-    k_spin = _number(params, "spin_gain", 0.4, lo=0.0)
-    k_x = _number(params, "tilt_per_metre", 0.15, lo=0.0)
-    k_v = _number(params, "tilt_per_speed", 0.15, lo=0.0)
+    left, right = _thruster(params["left_slot"]), _thruster(params["right_slot"])
+    target, thrust, bias = params["target_x"], params["thrust"], params["bias"]
+    k_angle, k_spin = params["angle_gain"], params["spin_gain"]
+    k_x, k_v = params["tilt_per_metre"], params["tilt_per_speed"]
 
     def policy(sim: Simulation) -> np.ndarray:
-        body = _body(sim, params, "body")
+        body = _body(sim, params["body"])
         # tilting counter-clockwise points the thrust leftwards, back towards the target
         tilt = k_x * (body.position.x - target) + k_v * body.velocity.x
         u = k_angle * (body.angle - tilt) + k_spin * body.angular_velocity
-        a = np.zeros(ACTION_LOW.shape)
+        a = np.zeros(ACTION_SIZE)
         a[left] = np.clip(thrust * (1.0 + bias) + u, 0.0, 1.0)
         a[right] = np.clip(thrust * (1.0 - bias) - u, 0.0, 1.0)
         return a
@@ -121,27 +116,18 @@ def hover(params: Mapping) -> Policy:
     return policy
 
 
-def follow_path(params: Mapping) -> Policy:
+def follow_path(params: Mapping[str, Any]) -> Policy:
     """Height-profile tracking for a body pushed by an up and a right thruster."""
-    up, right = _slot(params, "up_slot"), _slot(params, "right_slot")
-    speed = _number(params, "speed", lo=0.0)
-    hover_level = _number(params, "hover", lo=0.0, hi=1.0)
-    path = params.get("path")
-    if not isinstance(path, list) or len(path) < 2:
-        raise ValueError("solution.params.path: must be a list of 2 or more [x, y] points")
-    try:
-        xs, ys = (np.asarray(c, dtype=np.float64) for c in zip(*path, strict=True))
-    except (TypeError, ValueError):
-        raise ValueError("solution.params.path: every point must be [x, y]") from None
-    if len(xs) != len(path) or not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))) or np.any(np.diff(xs) <= 0):
-        raise ValueError("solution.params.path: points must be finite [x, y] pairs with increasing x")
+    up, right = _thruster(params["up_slot"]), _thruster(params["right_slot"])
+    speed, hover_level = params["speed"], params["hover"]
+    xs, ys = (np.asarray(c, dtype=np.float64) for c in zip(*params["path"]))
 
     def policy(sim: Simulation) -> np.ndarray:
-        body = _body(sim, params, "body")
+        body = _body(sim, params["body"])
         x, y = body.position
         vx, vy = body.velocity
         target = float(np.interp(x + 0.25 * vx, xs, ys))
-        a = np.zeros(ACTION_LOW.shape)
+        a = np.zeros(ACTION_SIZE)
         a[up] = np.clip(hover_level + 0.8 * (target - y) - 0.5 * vy, 0.0, 1.0)
         if abs(target - y) < 0.35:
             a[right] = np.clip(1.5 * (speed - vx), 0.0, 1.0)
@@ -150,6 +136,65 @@ def follow_path(params: Mapping) -> Policy:
     return policy
 
 
-register_controller("balance_pole", balance_pole)
-register_controller("hover", hover)
-register_controller("follow_path", follow_path)
+#: The scripted controllers by name: ``factory(params) -> policy`` (parameters as loaded).
+CONTROLLERS: dict[str, Callable[[Mapping[str, Any]], Policy]] = {
+    "constant": constant,
+    "cycle": cycle,
+    "balance_pole": balance_pole,
+    "hover": hover,
+    "follow_path": follow_path,
+}
+
+
+def solution_policy(level: Level, *, delay: int = 0) -> Policy:
+    """The stored solution of ``level`` as a policy ``sim -> action``, started ``delay`` steps late.
+
+    Before the solution starts and after a stored action sequence ends the policy does nothing
+    (zero action). ``delay`` lets tests check that a solution does not hinge on exact timing.
+    """
+    sol = level.solution
+    if sol is None:
+        raise LevelError(f"{level.name}: solution: the level has no stored solution")
+    delay = check_int("delay", delay, minimum=0)
+    zero = np.zeros(ACTION_SIZE)
+    if sol.actions is not None:
+        table = np.asarray(sol.actions, dtype=np.float64)
+        repeat = sol.repeat
+
+        def replay(sim: Simulation) -> np.ndarray:
+            index = (sim.steps - delay) // repeat
+            return table[index] if sim.steps >= delay and index < len(table) else zero
+
+        return replay
+    factory = CONTROLLERS.get(sol.controller or "")
+    if factory is None:
+        known = ", ".join(sorted(CONTROLLERS))
+        raise LevelError(f"{level.name}: solution.controller: unknown controller {sol.controller!r} (known: {known})")
+    controller = factory(sol.params)
+    return controller if delay == 0 else (lambda sim: zero if sim.steps < delay else controller(sim))
+
+
+def run_policy(
+    level: Level,
+    policy: Policy,
+    profile: PhysicsProfile | None = None,
+    *,
+    substeps: int = 2,
+) -> tuple[float, bool, int]:
+    """Play one episode of ``level`` under ``policy``; return ``(return, success, steps)``.
+
+    Without ``profile`` the level's own physics block applies.
+    """
+    sim = Simulation(level, profile or PhysicsProfile(level.physics), substeps=substeps)
+    total, done, success = 0.0, False, False
+    while not done:
+        reward, done, success, _ = sim.step(policy(sim))
+        total += reward
+    return total, success, sim.steps
+
+
+def replay_solution(
+    level: Level, profile: PhysicsProfile | None = None, *, substeps: int = 2, delay: int = 0
+) -> tuple[float, bool, int]:
+    """Play the stored solution once (``delay`` steps late); return ``(return, success, steps)``."""
+    return run_policy(level, solution_policy(level, delay=delay), profile, substeps=substeps)

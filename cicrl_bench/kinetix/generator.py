@@ -1,4 +1,4 @@
-"""Procedural Kinetix-NS training levels, after the anchor's random S/M/L level distribution.
+"""Procedural Kinetix-NS training levels, after Kinetix's random S/M/L level distribution.
 
 A level is grown shape by shape, up to its size class's caps (:data:`~cicrl_bench.kinetix.level.SIZE_CAPS`):
 
@@ -25,13 +25,9 @@ import math
 import numpy as np
 import pymunk
 
+from cicrl_bench.kinetix.constants import EPISODE_STEPS, FLOOR_TOP, NUM_MOTOR_SLOTS, NUM_THRUSTER_SLOTS, WORLD_SIZE
 from cicrl_bench.kinetix.level import (
-    EPISODE_STEPS,
-    FLOOR_TOP,
-    NUM_MOTOR_SLOTS,
-    NUM_THRUSTER_SLOTS,
     SIZE_CAPS,
-    WORLD_SIZE,
     Body,
     Joint,
     Level,
@@ -62,7 +58,7 @@ def _random_geometry(rng: np.random.Generator, lo: float, hi: float):
 
 
 def _local_point(rng: np.random.Generator, vertices, radius):
-    """A random point inside a shape (a circle's centre, as the anchor's connections use)."""
+    """A random point inside a shape (a circle's centre, as Kinetix's connections use)."""
     if vertices is None:
         return (0.0, 0.0)
     w = rng.dirichlet(np.ones(len(vertices)))

@@ -1,4 +1,7 @@
-"""Physics parameters of Kinetix-NS: defaults, Table 4 sampling and the C.2.1 drift.
+"""Physics parameters of Kinetix-NS: defaults, contact rules, Table 4 sampling and the C.2.1 drift.
+
+This module is plain numpy: it states what each parameter means; the simulator
+(:mod:`cicrl_bench.kinetix.simulator`) applies it to pymunk.
 
 Global parameters (:class:`GlobalPhysics`) and what each one drives in pymunk:
 
@@ -9,7 +12,7 @@ Global parameters (:class:`GlobalPhysics`) and what each one drives in pymunk:
     ``thruster_power · p · u · m_level`` along its direction, where ``m_level`` is the body's
     mass at the density written in the level. A thruster of power 1 therefore gives its body an
     acceleration of ``thruster_power`` as designed; a profile that makes the body denser makes
-    the same thruster weaker, as in the anchor, whose thruster forces do not follow density.
+    the same thruster weaker, as in Jax2D, whose thruster forces do not follow density.
 ``motor_power`` (rad/s² per unit motor ``power``)
     A motor is a ``pymunk.SimpleMotor`` whose ``max_force`` (its torque limit) is
     ``motor_power · p · I_axial`` with ``I_axial = 1 / (1/I_a + 1/I_b)`` (a fixed body counts
@@ -24,25 +27,40 @@ Global parameters (:class:`GlobalPhysics`) and what each one drives in pymunk:
     ``error_bias = (1 − 0.25 · joint_stiffness) ** 60`` (pymunk's own default is a 10 %
     correction, i.e. stiffness 0.4). Soft joints sag and stretch under load; stiff ones do not.
 ``base_friction``
-    The friction coefficient of a contact between shapes i and j is
-    ``base_friction · friction_i · friction_j`` (each pymunk shape gets
-    ``sqrt(base_friction) · friction_i``; pymunk multiplies the two). The floor and walls have
-    friction 1.
+    Scales every contact's friction (next paragraph).
+
+Contacts (as Jax2D, the engine Kinetix runs on: ``jax2d/collision.py`` of
+MichaelTMatthews/Jax2D, ``resolve_collision`` for friction and the
+``generate_manifold_*`` functions for restitution). Two shapes i and j in contact act with
+
+* friction coefficient ``base_friction · sqrt(friction_i² + friction_j²)``, and
+* restitution ``min(restitution_i, restitution_j)`` (the fraction of the normal approach speed
+  returned as separation speed).
+
+pymunk would multiply both values instead (``friction_i · friction_j``, and likewise for
+elasticity), so the simulator sets each contact's ``Arbiter.friction`` and
+``Arbiter.restitution`` in a ``pre_solve`` collision callback, which pymunk documents as
+overriding the values it computes. The floor and the walls are shapes of the scene like the
+bodies: by default they carry Jax2D's values for them (``create_empty_sim`` in
+``jax2d/engine.py``: friction 1, restitution 0), and physics profiles set their friction and
+restitution like any object's (:meth:`PhysicsProfile.boundary`), so that restitution acts on
+bounces off the floor and walls too.
 
 Per-object parameters (one value per level body, by index): ``density`` (kg/m²) sets the
-pymunk shape density, so it moves mass and inertia; ``friction`` as above; ``restitution``
-is the pymunk ``elasticity``, which pymunk also multiplies between the two shapes.
+pymunk shape density, so it moves mass and inertia; ``friction`` and ``restitution`` as above.
 
-Sampling follows seed Table 4 exactly; ``U(a, b)`` is uniform and ``LogU(ln a, ln b) × c`` is
-``c · exp(U(ln a, ln b))``. Motor speed is not in Table 4: it is drawn from ``U(3, 9)`` rad/s,
-centred on the anchor's default of 6 rad/s. A sampled per-object density is a *multiplier* of
-the density written in the level (its geometric mean is 1, so designed mass ratios survive
-on average); per-object friction and restitution replace the level's values.
+Sampling follows the CICRL paper's Table 4 exactly; ``U(a, b)`` is uniform and
+``LogU(ln a, ln b) × c`` is ``c · exp(U(ln a, ln b))``. Motor speed is not in Table 4: it is
+drawn from ``U(3, 9)`` rad/s, centred on Jax2D's default of 6 rad/s. A sampled per-object
+density is a *multiplier* of the density written in the level (its geometric mean is 1, so
+designed mass ratios survive on average); per-object friction and restitution *replace* the
+level's values, and the floor and walls draw a friction and a restitution of their own.
 
-Drift (seed C.2.1): :func:`drift_physics` interpolates the seven drifting parameters
-``p = p_min + α (p_max − p_min)`` between :data:`DRIFT_START` and :data:`DRIFT_END`, all inside
-Table 4's ranges. ``friction`` drifts the global base friction (0.1 → 1.5, as the seed says);
-``restitution`` sets the restitution of every body. Densities stay as the level writes them.
+Drift (the CICRL paper, C.2.1): :func:`drift_physics` interpolates the seven drifting
+parameters ``p = p_min + α (p_max − p_min)`` between :data:`DRIFT_START` and :data:`DRIFT_END`,
+all inside Table 4's ranges. ``friction`` drifts the global base friction (0.1 → 1.5, as the
+paper says); ``restitution`` sets the restitution of every body, the floor and the walls.
+Densities and per-body frictions stay as the level writes them.
 """
 
 from __future__ import annotations
@@ -53,7 +71,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cicrl_bench._checks import check_float
+
 __all__ = [
+    "BOUNDARY_FRICTION",
+    "BOUNDARY_INDEX",
+    "BOUNDARY_RESTITUTION",
     "DRIFT_END",
     "DRIFT_PARAMETERS",
     "DRIFT_START",
@@ -61,9 +84,7 @@ __all__ = [
     "TABLE4",
     "GlobalPhysics",
     "PhysicsProfile",
-    "PhysicsSample",
     "drift_physics",
-    "sample_physics",
     "sample_profile",
 ]
 
@@ -72,7 +93,7 @@ __all__ = [
 class GlobalPhysics:
     """Scene-wide physical constants (see the module docstring for units and meaning).
 
-    The defaults are the anchor engine's defaults.
+    The defaults are Jax2D's (``SimParams`` in ``jax2d/sim_state.py``).
     """
 
     gravity: float = 9.81
@@ -83,7 +104,7 @@ class GlobalPhysics:
     base_friction: float = 0.4
 
 
-#: Seed Table 4 as ``name: (distribution, a, b, scale)``; ``"logu"`` draws ``scale·exp(U(ln a, ln b))``.
+#: The CICRL paper's Table 4 as ``name: (distribution, a, b, scale)``; ``"logu"`` draws ``scale·exp(U(ln a, ln b))``.
 TABLE4: dict[str, tuple[str, float, float, float]] = {
     "gravity": ("u", 0.0, 20.0, 1.0),
     "thruster_power": ("logu", 0.2, 5.0, 10.0),
@@ -95,10 +116,10 @@ TABLE4: dict[str, tuple[str, float, float, float]] = {
     "restitution": ("u", 0.0, 0.6, 1.0),
 }
 
-#: The range motor speed is drawn from (rad/s); the anchor's default is 6.
+#: The range motor speed is drawn from (rad/s); Jax2D's default is 6.
 MOTOR_SPEED_RANGE = (3.0, 9.0)
 
-#: The seven drifting parameters of seed C.2.1 at α = 0 and α = 1.
+#: The seven drifting parameters of the CICRL paper's C.2.1 at α = 0 and α = 1.
 DRIFT_START: dict[str, float] = {
     "gravity": 4.0,
     "friction": 0.1,
@@ -138,27 +159,11 @@ def _sample_globals(rng: np.random.Generator) -> GlobalPhysics:
     )
 
 
-@dataclass(frozen=True)
-class PhysicsSample:
-    """Globals plus explicit per-object draws for ``n`` objects (arrays of shape ``(n,)``)."""
-
-    globals: GlobalPhysics
-    density_scale: np.ndarray
-    friction: np.ndarray
-    restitution: np.ndarray
-
-
-def sample_physics(rng: np.random.Generator, n_objects: int) -> PhysicsSample:
-    """Draw global parameters and ``n_objects`` per-object triples from Table 4."""
-    if isinstance(n_objects, bool) or not isinstance(n_objects, (int, np.integer)) or n_objects < 0:
-        raise ValueError(f"n_objects: must be an int >= 0, got {n_objects!r}")
-    g = _sample_globals(rng)
-    return PhysicsSample(
-        g,
-        np.asarray(_draw(rng, "density", n_objects), dtype=np.float64),
-        np.asarray(_draw(rng, "friction", n_objects), dtype=np.float64),
-        np.asarray(_draw(rng, "restitution", n_objects), dtype=np.float64),
-    )
+#: The index whose per-object draws the floor and walls take (no level body has it).
+BOUNDARY_INDEX = 2**16
+#: Friction and restitution of the floor and walls when no profile sets them (Jax2D's).
+BOUNDARY_FRICTION = 1.0
+BOUNDARY_RESTITUTION = 0.0
 
 
 @dataclass(frozen=True)
@@ -166,10 +171,13 @@ class PhysicsProfile:
     """The dynamics of Kinetix-NS: one physical reality, applicable to any level.
 
     ``object_seed`` set: body ``i`` of any level gets Table 4 per-object draws from
-    ``np.random.default_rng((object_seed, i))`` (density as a multiplier of the level's).
-    ``object_seed`` None: bodies keep the level's values, except that ``restitution``, when
-    set, replaces every body's restitution (the drift). ``alpha``/``regime`` record where a
-    drift profile came from; they do not change the physics.
+    ``np.random.default_rng((object_seed, i))`` (density as a multiplier of the level's), and
+    the floor and walls the friction and restitution drawn for index :data:`BOUNDARY_INDEX`.
+    ``object_seed`` None: bodies keep the level's values and the floor and walls Jax2D's,
+    except that ``density_scale`` multiplies every body's density, ``friction`` replaces the
+    friction and ``restitution`` the restitution of every body, the floor and the walls, each
+    when set (the drift sets ``restitution``). ``alpha``/``regime`` record where a drift profile
+    came from; they do not change the physics.
     """
 
     globals: GlobalPhysics = GlobalPhysics()
@@ -177,6 +185,8 @@ class PhysicsProfile:
     restitution: float | None = None
     alpha: float | None = None
     regime: int | None = None
+    density_scale: float | None = None
+    friction: float | None = None
 
     def objects(self, densities, frictions, restitutions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Effective ``(density, friction, restitution)`` arrays for bodies with the given level values."""
@@ -186,9 +196,23 @@ class PhysicsProfile:
         if self.object_seed is not None:
             draws = np.array([_object_draw(self.object_seed, i) for i in range(len(dens))]).reshape(-1, 3)
             return dens * draws[:, 0], draws[:, 1], draws[:, 2]
+        if self.density_scale is not None:
+            dens = dens * self.density_scale
+        if self.friction is not None:
+            fric = np.full_like(fric, self.friction)
         if self.restitution is not None:
             rest = np.full_like(rest, self.restitution)
         return dens, fric, rest
+
+    def boundary(self) -> tuple[float, float]:
+        """``(friction, restitution)`` of the floor and walls under this profile."""
+        if self.object_seed is not None:
+            _, friction, restitution = _object_draw(self.object_seed, BOUNDARY_INDEX)
+            return friction, restitution
+        return (
+            BOUNDARY_FRICTION if self.friction is None else self.friction,
+            BOUNDARY_RESTITUTION if self.restitution is None else self.restitution,
+        )
 
 
 @functools.lru_cache(maxsize=4096)
@@ -199,7 +223,7 @@ def _object_draw(object_seed: int, index: int) -> tuple[float, float, float]:
     far more than the episode's other set-up.
     """
     r = np.random.default_rng((object_seed, index))
-    return (_draw(r, "density"), _draw(r, "friction"), _draw(r, "restitution"))
+    return (float(_draw(r, "density")), float(_draw(r, "friction")), float(_draw(r, "restitution")))
 
 
 def sample_profile(rng: np.random.Generator) -> PhysicsProfile:
@@ -210,11 +234,7 @@ def sample_profile(rng: np.random.Generator) -> PhysicsProfile:
 
 def drift_physics(alpha: float) -> PhysicsProfile:
     """The drift profile at ``alpha`` ∈ [0, 1]: ``p = p_min + alpha (p_max − p_min)`` for each drifting parameter."""
-    if isinstance(alpha, bool) or not isinstance(alpha, (int, float, np.floating, np.integer)):
-        raise ValueError(f"alpha: must be a number in [0, 1], got {alpha!r}")
-    alpha = float(alpha)
-    if not 0.0 <= alpha <= 1.0:
-        raise ValueError(f"alpha: must be in [0, 1], got {alpha!r}")
+    alpha = check_float("alpha", alpha, minimum=0.0, maximum=1.0)
     p = {k: DRIFT_START[k] + alpha * (DRIFT_END[k] - DRIFT_START[k]) for k in DRIFT_PARAMETERS}
     g = GlobalPhysics(
         gravity=p["gravity"],

@@ -39,7 +39,8 @@ import pymunk
 from gymnasium import spaces
 from PIL import Image, ImageDraw
 
-from cicrl_bench.kinetix.level import FLOOR_TOP, MAX_VERTICES, ROLES, SIZE_CAPS, WORLD_SIZE
+from cicrl_bench.kinetix.constants import FLOOR_TOP, ROLES, WORLD_SIZE
+from cicrl_bench.kinetix.level import MAX_VERTICES, SIZE_CAPS
 from cicrl_bench.kinetix.simulator import (
     ANGULAR_VELOCITY_BOUND,
     POSITION_BOUNDS,

@@ -1,15 +1,14 @@
 """One Kinetix-NS inner episode on pymunk: the scene, the controls and the task.
 
-Task (as the anchor's): after each agent step, if a green body touched a red one the step's
+Task (as Kinetix's): after each agent step, if a green body touched a red one the step's
 reward is −1 and the episode ends; otherwise if a green body touched a blue one it is +1 and
 the episode ends (the first physics substep with a contact decides). After ``max_steps``
 agent steps (default 256) the episode ends with reward 0.
 
-Dense shaping (``dense_reward`` = scale s, the anchor uses 0.2 for pixel training; 0
-disables): with ``d_t`` the sum over all (green, blue) pairs of the distance between their
-centres of mass after agent step t (after the deciding substep when one ends the episode),
-step t earns ``s · (d_{t−1} − d_t)`` on top of the sparse reward, except on an episode's
-first step, which earns no shaping.
+Dense shaping (``dense_reward`` = scale s; 0 disables it): with ``d_t`` the sum over all
+(green, blue) pairs of the distance between their centres of mass after agent step t (after
+the deciding substep when one ends the episode), step t earns ``s · (d_{t−1} − d_t)`` on top
+of the sparse reward, except on an episode's first step, which earns no shaping.
 
 Controls: an action is 6 floats, 4 motor slots in [−1, 1] then 2 thruster slots in [0, 1].
 Every motor bound to slot k and every thruster bound to slot k follows action entry k (see
@@ -18,63 +17,64 @@ Every motor bound to slot k and every thruster bound to slot k follows action en
 
 Collisions: each body's shapes carry its role as pymunk collision type and contact handlers
 flag green–blue and green–red contacts; bodies connected through joints share a non-zero
-shape-filter group, so they never collide. The solver runs 10 iterations, as the anchor's.
+shape-filter group, so they never collide. The solver runs 10 iterations, as Jax2D's. A
+``pre_solve`` callback on every contact sets its friction and restitution by Jax2D's rules
+(see :mod:`cicrl_bench.kinetix.physics`).
 
 Blow-ups: after every substep each moving body must have finite state with position in
 [−10, 15] m on both axes (10 m beyond the 5 m world on every side), each velocity component in
 [−100, 100] m/s and angular velocity in [−200, 200] rad/s. Otherwise the episode ends at once
 with reward 0 and ``{"nonfinite": True}`` in the step info; the state is then frozen and the
-last valid observation is what the agent sees.
+last valid observation is what the agent sees. A scene whose masses, inertias or starting state
+are not finite is refused when the episode is built (:class:`~cicrl_bench.kinetix.level.LevelError`).
+
+A :class:`Simulation` pickles and deep-copies: the copy rebuilds the scene and replays the
+actions taken since the episode started, so it continues bit for bit like the original.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 import pymunk
 import pymunk.batch
 
-from cicrl_bench.kinetix.level import (
+from cicrl_bench._checks import check_float, check_int, show
+from cicrl_bench.kinetix import constants
+from cicrl_bench.kinetix.constants import (
+    DT,
     EPISODE_STEPS,
     FLOOR_TOP,
     NUM_MOTOR_SLOTS,
-    NUM_THRUSTER_SLOTS,
     ROLES,
     WORLD_SIZE,
-    Level,
-    LevelError,
-    joint_components,
-    polygon_area,
 )
+from cicrl_bench.kinetix.level import Level, LevelError, joint_components, polygon_area
 from cicrl_bench.kinetix.physics import PhysicsProfile
 
 __all__ = [
     "ACTION_HIGH",
     "ACTION_LOW",
     "ANGULAR_VELOCITY_BOUND",
-    "CONTROLLERS",
     "DT",
     "POSITION_BOUNDS",
     "STATE_RECORD",
     "VELOCITY_BOUND",
     "Simulation",
     "build_space",
-    "register_controller",
-    "replay_solution",
-    "run_policy",
-    "solution_policy",
 ]
 
-DT = 1.0 / 60.0
 POSITION_BOUNDS = (-10.0, 15.0)
 VELOCITY_BOUND = 100.0
 ANGULAR_VELOCITY_BOUND = 200.0
 SOLVER_ITERATIONS = 10
-ACTION_LOW = np.array([-1.0] * NUM_MOTOR_SLOTS + [0.0] * NUM_THRUSTER_SLOTS)
-ACTION_HIGH = np.ones(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
+#: Most physics steps per agent step.
+MAX_SUBSTEPS = 16
+ACTION_LOW = np.array(constants.ACTION_LOW)
+ACTION_HIGH = np.array(constants.ACTION_HIGH)
 _GREEN, _BLUE, _RED = ROLES.index("green"), ROLES.index("blue"), ROLES.index("red")
 _WALL = 1.0  # wall and floor thickness beyond the view, metres
 _STATE_FIELDS = (
@@ -100,13 +100,21 @@ class _Scene:
     rest_angles: list[float]  # b.angle − a.angle at the start, per joint
 
 
+def _combine_contact(arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+    """Jax2D's contact rules: friction ``sqrt(μ_i² + μ_j²)`` of the shapes' ``base_friction · friction``
+    values, restitution ``min(r_i, r_j)`` (pymunk would multiply both)."""
+    a, b = arbiter.shapes
+    arbiter.friction = math.hypot(a.friction, b.friction)
+    arbiter.restitution = min(a.elasticity, b.elasticity)
+
+
 def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
     """The pymunk scene of ``level`` under ``profile``, with motors and thrusters wired but idle."""
     g = profile.globals
     space = pymunk.Space()
     space.gravity = (0.0, -g.gravity)
     space.iterations = SOLVER_ITERATIONS
-    sqrt_base = math.sqrt(g.base_friction)
+    base = g.base_friction
     error_bias = (1.0 - 0.25 * g.joint_stiffness) ** 60
 
     boxes = [(-_WALL, -_WALL, WORLD_SIZE + _WALL, FLOOR_TOP)]
@@ -116,11 +124,14 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
         boxes.append((WORLD_SIZE, -_WALL, WORLD_SIZE + _WALL, WORLD_SIZE + _WALL))
     if "ceiling" in level.walls:
         boxes.append((-_WALL, WORLD_SIZE, WORLD_SIZE + _WALL, WORLD_SIZE + _WALL))
+    boundary_friction, boundary_restitution = profile.boundary()
     for x0, y0, x1, y1 in boxes:
         s = pymunk.Poly(space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-        s.friction = sqrt_base
-        s.elasticity = 0.0
+        s.friction = base * boundary_friction
+        s.elasticity = boundary_restitution
         space.add(s)
+    # Shapes carry base_friction · friction_i; each contact then combines the two as Jax2D does.
+    space.on_collision(None, None, pre_solve=_combine_contact)
 
     index = {b.id: i for i, b in enumerate(level.bodies)}
     pairs = [(index[j.a], index[j.b]) for j in level.joints]
@@ -131,16 +142,21 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
         [b.density for b in level.bodies], [b.friction for b in level.bodies], [b.restitution for b in level.bodies]
     )
 
-    bodies, shapes = [], []
-    for i, b in enumerate(level.bodies):
-        body = pymunk.Body(body_type=pymunk.Body.STATIC) if b.fixed else pymunk.Body()
-        body.position = b.position
-        body.angle = b.angle
-        shape = pymunk.Circle(body, b.radius) if b.shape == "circle" else pymunk.Poly(body, b.vertices)
+    bodies: list[pymunk.Body] = []
+    shapes: list[pymunk.Shape] = []
+    for i, spec in enumerate(level.bodies):
+        body = pymunk.Body(body_type=pymunk.Body.STATIC) if spec.fixed else pymunk.Body()
+        body.position = spec.position
+        body.angle = spec.angle
+        shape: pymunk.Shape
+        if spec.vertices is None:
+            shape = pymunk.Circle(body, float(spec.radius or 0.0))
+        else:
+            shape = pymunk.Poly(body, spec.vertices)
         shape.density = float(density[i])
-        shape.friction = sqrt_base * float(friction[i])
+        shape.friction = base * float(friction[i])
         shape.elasticity = float(restitution[i])
-        shape.collision_type = ROLES.index(b.role)
+        shape.collision_type = ROLES.index(spec.role)
         shape.filter = pymunk.ShapeFilter(group=groups.get(comp[i], 0))
         space.add(body, shape)
         bodies.append(body)
@@ -149,12 +165,13 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
     def inv_inertia(body):
         return 0.0 if body.body_type == pymunk.Body.STATIC else 1.0 / body.moment
 
-    motors, rest_angles = [], []
+    motors: list[tuple[pymunk.SimpleMotor, int, float, float]] = []
+    rest_angles: list[float] = []
     for j, (ia, ib) in zip(level.joints, pairs):
         a, b = bodies[ia], bodies[ib]
         rest = b.angle - a.angle
         rest_angles.append(rest)
-        cons = [pymunk.PivotJoint(a, b, j.anchor)]
+        cons: list[pymunk.Constraint] = [pymunk.PivotJoint(a, b, j.anchor)]
         if j.type == "fixed":
             cons.append(pymunk.RotaryLimitJoint(a, b, rest, rest))
         else:
@@ -175,9 +192,9 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
     thrusters = []
     for t in level.thrusters:
         i = index[t.body]
-        b = level.bodies[i]
-        area = math.pi * b.radius**2 if b.shape == "circle" else abs(polygon_area(b.vertices))
-        cap = g.thruster_power * t.power * b.density * area
+        spec = level.bodies[i]
+        area = math.pi * (spec.radius or 0.0) ** 2 if spec.vertices is None else abs(polygon_area(spec.vertices))
+        cap = g.thruster_power * t.power * spec.density * area
         thrusters.append((bodies[i], t.slot, cap, math.cos(t.angle), math.sin(t.angle), t.position))
     return _Scene(space, bodies, shapes, motors, thrusters, rest_angles)
 
@@ -201,22 +218,13 @@ class Simulation:
         dense_reward: float = 0.0,
         max_steps: int = EPISODE_STEPS,
     ):
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ValueError(f"substeps: must be an int >= 1, got {substeps!r}")
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-            raise ValueError(f"max_steps: must be an int >= 1, got {max_steps!r}")
-        if (
-            isinstance(dense_reward, bool)
-            or not isinstance(dense_reward, (int, float))
-            or not math.isfinite(dense_reward)
-            or dense_reward < 0
-        ):
-            raise ValueError(f"dense_reward: must be a finite number >= 0, got {dense_reward!r}")
         self.level = level
         self.profile = profile
-        self.substeps = substeps
-        self.dense_reward = float(dense_reward)
-        self.max_steps = max_steps
+        self.substeps = check_int("substeps", substeps, minimum=1, maximum=MAX_SUBSTEPS)
+        self.dense_reward = check_float("dense_reward", dense_reward, minimum=0.0)
+        self.max_steps = check_int("max_steps", max_steps, minimum=1)
+        #: The actions taken since the episode started (what a copy replays).
+        self.actions: list[tuple[float, ...]] = []
         scene = build_space(level, profile)
         self.space = scene.space
         self.bodies = scene.bodies
@@ -241,6 +249,7 @@ class Simulation:
         self._moving_offsets = [o for o, b in zip(self.state_offset, self.bodies) if b.body_type != pymunk.Body.STATIC]
         self.state: list[float] = []
         self._read_state()
+        self._check_start()
         self._contact = 0  # 1: green touched blue, 2: green touched red, in the current substep
         self.space.on_collision(_GREEN, _BLUE, begin=self._on_goal)
         self.space.on_collision(_GREEN, _RED, begin=self._on_hazard)
@@ -248,6 +257,40 @@ class Simulation:
         self.done = False
         self._last_distance: float | None = None
         self.thrust = np.zeros(len(self._thrusters))  # current thrust level per thruster, for drawing
+
+    def _check_start(self) -> None:
+        """Refuse a scene whose masses, inertias or starting state are not finite."""
+        for spec, body in zip(self.level.bodies, self.bodies):
+            if body.body_type != pymunk.Body.STATIC and not (
+                0.0 < body.mass < math.inf and 0.0 < body.moment < math.inf
+            ):
+                raise LevelError(
+                    f"{self.level.name}: body {spec.id!r}: mass {body.mass!r} and moment {body.moment!r} "
+                    "must be finite and positive under this profile"
+                )
+        if not self._in_bounds():
+            raise LevelError(f"{self.level.name}: the starting state is not finite or not inside the bounds")
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {
+            "level": self.level,
+            "profile": self.profile,
+            "substeps": self.substeps,
+            "dense_reward": self.dense_reward,
+            "max_steps": self.max_steps,
+            "actions": list(self.actions),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(  # type: ignore[misc]
+            state["level"],
+            state["profile"],
+            substeps=state["substeps"],
+            dense_reward=state["dense_reward"],
+            max_steps=state["max_steps"],
+        )
+        for action in state["actions"]:
+            self.step(action)
 
     def _on_goal(self, arbiter, space, data):
         self._contact |= 1
@@ -267,7 +310,7 @@ class Simulation:
         buffer = self._buffer
         buffer.clear()
         pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, buffer)
-        self.state = memoryview(buffer.float_buf()).cast("d").tolist()
+        self.state = cast("list[float]", memoryview(buffer.float_buf()).cast("d").tolist())
 
     def _in_bounds(self) -> bool:
         lo, hi = POSITION_BOUNDS
@@ -290,10 +333,15 @@ class Simulation:
         """Advance one agent step; return ``(reward, done, success, extra_info)``."""
         if self.done:
             raise RuntimeError("step() called after the episode ended; build a new Simulation")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != ACTION_LOW.shape:
-            raise ValueError(f"action: must have shape {ACTION_LOW.shape}, got {a.shape}")
-        u = a.tolist()
+        try:
+            raw = np.asarray(action)
+        except (TypeError, ValueError):
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"action must be an array of 6 real numbers, got {show(action)}")
+        if raw.shape != ACTION_LOW.shape:
+            raise ValueError(f"action must have shape {ACTION_LOW.shape}, got shape {raw.shape}")
+        u = raw.astype(np.float64).tolist()
         m0, m1, m2, m3, t0, t1 = u
         # written so that NaN fails every comparison
         if not (
@@ -304,7 +352,8 @@ class Simulation:
             and 0.0 <= t0 <= 1.0
             and 0.0 <= t1 <= 1.0
         ):
-            raise ValueError(f"action: must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {u}")
+            raise ValueError(f"action must be in [-1, 1]^4 x [0, 1]^2 (and finite), got {u}")
+        self.actions.append(tuple(u))
         for motor, slot, rate, torque in self._motors:
             x = u[slot]
             motor.max_force = torque if x != 0.0 else 0.0
@@ -318,7 +367,8 @@ class Simulation:
                 pushes.append((body, (f * c, f * s), point))
 
         self.steps += 1
-        reward, success, extra = 0.0, False, {}
+        reward, success = 0.0, False
+        extra: dict[str, Any] = {}
         done = False
         space = self.space
         for _ in range(self.substeps):
@@ -346,98 +396,3 @@ class Simulation:
             done = True
         self.done = done
         return reward, done, success, extra
-
-
-# ----------------------------------------------------------------------------- stored solutions
-
-#: Scripted controllers by name: ``factory(params) -> policy``, ``policy(sim) -> action``.
-CONTROLLERS: dict[str, Callable[[Mapping], Callable[[Simulation], np.ndarray]]] = {}
-
-
-def register_controller(name: str, factory: Callable[[Mapping], Callable[[Simulation], np.ndarray]]) -> None:
-    """Make ``{"controller": name, "params": {...}}`` solutions resolve to ``factory(params)``."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name: must be a non-empty string, got {name!r}")
-    CONTROLLERS[name] = factory
-
-
-def _action_param(params: Mapping, key: str) -> np.ndarray:
-    a = np.asarray(params.get(key), dtype=np.float64) if key in params else None
-    if a is None or a.shape != ACTION_LOW.shape or not np.all((a >= ACTION_LOW) & (a <= ACTION_HIGH)):
-        raise ValueError(f"solution.params.{key}: must be 6 numbers, motors in [-1, 1], thrusters in [0, 1]")
-    return a
-
-
-def _constant(params: Mapping):
-    """``{"action": [6 numbers]}``: the same action at every step."""
-    action = _action_param(params, "action")
-    return lambda sim: action
-
-
-def _cycle(params: Mapping):
-    """``{"actions": [[6 numbers], ...], "hold": k}``: loop through the actions, each held k steps."""
-    seq = params.get("actions")
-    hold = params.get("hold", 1)
-    if not isinstance(seq, list) or not seq:
-        raise ValueError("solution.params.actions: must be a non-empty list of actions")
-    if isinstance(hold, bool) or not isinstance(hold, int) or hold < 1:
-        raise ValueError(f"solution.params.hold: must be an int >= 1, got {hold!r}")
-    actions = [_action_param({"a": a}, "a") for a in seq]
-    return lambda sim: actions[((sim.steps) // hold) % len(actions)]
-
-
-register_controller("constant", _constant)
-register_controller("cycle", _cycle)
-
-
-def solution_policy(level: Level, *, delay: int = 0) -> Callable[[Simulation], np.ndarray]:
-    """The stored solution of ``level`` as a policy ``sim -> action``, started ``delay`` steps late.
-
-    Before the solution starts and after a stored action sequence ends the policy does nothing
-    (zero action). ``delay`` lets tests check that a solution does not hinge on exact timing.
-    """
-    sol = level.solution
-    if sol is None:
-        raise LevelError(f"{level.name}: solution: the level has no stored solution")
-    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
-        raise ValueError(f"delay: must be an int >= 0, got {delay!r}")
-    zero = np.zeros(ACTION_LOW.shape)
-    if sol.actions is not None:
-        table = np.asarray(sol.actions, dtype=np.float64)
-
-        def replay(sim: Simulation) -> np.ndarray:
-            index = (sim.steps - delay) // sol.repeat
-            return table[index] if sim.steps - delay >= 0 and index < len(table) else zero
-
-        return replay
-    if sol.controller not in CONTROLLERS:
-        known = ", ".join(sorted(CONTROLLERS))
-        raise LevelError(f"{level.name}: solution.controller: unknown controller {sol.controller!r} (known: {known})")
-    controller = CONTROLLERS[sol.controller](sol.params)
-    return controller if delay == 0 else (lambda sim: zero if sim.steps < delay else controller(sim))
-
-
-def run_policy(
-    level: Level,
-    policy: Callable[[Simulation], np.ndarray],
-    profile: PhysicsProfile | None = None,
-    *,
-    substeps: int = 2,
-) -> tuple[float, bool, int]:
-    """Play one episode of ``level`` under ``policy``; return ``(return, success, steps)``.
-
-    Without ``profile`` the level's own physics block applies.
-    """
-    sim = Simulation(level, profile or PhysicsProfile(level.physics), substeps=substeps)
-    total, done, success = 0.0, False, False
-    while not done:
-        reward, done, success, _ = sim.step(policy(sim))
-        total += reward
-    return total, success, sim.steps
-
-
-def replay_solution(
-    level: Level, profile: PhysicsProfile | None = None, *, substeps: int = 2, delay: int = 0
-) -> tuple[float, bool, int]:
-    """Play the stored solution once (``delay`` steps late); return ``(return, success, steps)``."""
-    return run_policy(level, solution_policy(level, delay=delay), profile, substeps=substeps)

@@ -22,60 +22,73 @@ termination and blow-up handling are those of :mod:`~cicrl_bench.kinetix.simulat
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
+from cicrl_bench._checks import check_choice, check_float, check_int, show
 from cicrl_bench.domain import Domain
 from cicrl_bench.kinetix import level as level_format
+from cicrl_bench.kinetix.constants import EPISODE_STEPS
 from cicrl_bench.kinetix.generator import generate_level
 from cicrl_bench.kinetix.physics import PhysicsProfile, drift_physics, sample_profile
 from cicrl_bench.kinetix.render import MAX_BODIES, PixelRenderer, SymbolicFeatures, pixel_space, symbolic_space
-from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, POSITION_BOUNDS, Simulation
+from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, MAX_SUBSTEPS, POSITION_BOUNDS, Simulation
 from cicrl_bench.resources import levels_dir
 
-__all__ = ["KinetixWorld", "level_pool"]
+__all__ = ["DEFAULT_IMAGE_SIZE", "MAX_IMAGE_SIZE", "KinetixWorld", "level_pool"]
+
+#: Default side of pixel observations: at least Kinetix's 125 px (its 500 px screen downscaled by 4).
+DEFAULT_IMAGE_SIZE = 128
+#: Largest side of pixel observations and rendered frames.
+MAX_IMAGE_SIZE = 1024
+_SIZES = tuple(level_format.SIZE_CAPS)
 
 
-def _check_int(name: str, value, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
-        raise ValueError(f"{name}: must be an int >= {lo}, got {value!r}")
-    return int(value)
+def _level_path(entry: str | Path) -> Path:
+    p = Path(entry)
+    if p.suffix != ".json" and len(p.parts) == 1:
+        p = levels_dir() / "kinetix" / f"{entry}.json"
+    try:
+        found = p.is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
+        found = False
+    if not found:
+        raise ValueError(f"levels must name level files, got {show(str(entry))} (no file at {show(str(p))})")
+    return p
 
 
 def level_pool(levels: Sequence[str | Path] | None = None, size: str | None = None) -> list[level_format.Level]:
     """Load ``levels`` (names in ``levels/kinetix/`` or paths), or every shipped level if None."""
-    if size is not None and size not in level_format.SIZE_CAPS:
-        raise ValueError(f"size: must be None or one of 'S', 'M', 'L', got {size!r}")
+    if size is not None:
+        check_choice("size", size, _SIZES)
     if levels is None:
         folder = levels_dir() / "kinetix"
         paths = sorted(folder.glob("*.json"))
         if not paths:
             raise ValueError(f"levels: no level files in {folder}")
     else:
-        if isinstance(levels, (str, Path)) or not isinstance(levels, Sequence) or not levels:
-            raise ValueError(f"levels: must be a non-empty list of level names or paths, got {levels!r}")
-        paths = []
+        if isinstance(levels, (str, Path)) or not isinstance(levels, Sequence):
+            raise TypeError(f"levels must be a list of level names or paths, got {show(levels)}")
+        if not levels:
+            raise ValueError("levels must be a non-empty list of level names or paths, got []")
         for entry in levels:
             if not isinstance(entry, (str, Path)):
-                raise ValueError(f"levels: entries must be names or paths, got {entry!r}")
-            p = Path(entry)
-            if p.suffix != ".json" and len(p.parts) == 1:
-                p = levels_dir() / "kinetix" / f"{entry}.json"
-            if not p.is_file():
-                raise ValueError(f"levels: no level file for {str(entry)!r} (looked at {p})")
-            paths.append(p)
+                raise TypeError(f"levels entries must be names or paths, got {show(entry)}")
+        paths = [_level_path(entry) for entry in levels]
     pool = [level_format.load(p) for p in paths]
     if size is not None:
         pool = [lv for lv in pool if lv.size == size]
         if not pool:
-            raise ValueError(f"size: no level of size {size!r} among {[str(p) for p in paths]}")
+            raise ValueError(
+                f"size must be the size of a level in the pool, got {size!r} for {[str(p) for p in paths]}"
+            )
     return pool
 
 
@@ -88,36 +101,23 @@ class KinetixWorld(Domain):
         split: str = "train",
         levels: Sequence[str | Path] | None = None,
         obs_mode: str = "pixels",
-        image_size: int = 64,
+        image_size: int = DEFAULT_IMAGE_SIZE,
         dense_reward: float = 0.0,
         substeps: int = 2,
-        max_steps: int = 256,
+        max_steps: int = EPISODE_STEPS,
         size: str | None = None,
         level_every: int = 5,
         render_size: int = 256,
     ):
-        if split not in ("train", "test"):
-            raise ValueError(f"split: must be 'train' or 'test', got {split!r}")
-        if obs_mode not in ("pixels", "symbolic"):
-            raise ValueError(f"obs_mode: must be 'pixels' or 'symbolic', got {obs_mode!r}")
-        if size is not None and size not in level_format.SIZE_CAPS:
-            raise ValueError(f"size: must be None or one of 'S', 'M', 'L', got {size!r}")
-        if (
-            isinstance(dense_reward, bool)
-            or not isinstance(dense_reward, (int, float))
-            or not math.isfinite(dense_reward)
-            or dense_reward < 0
-        ):
-            raise ValueError(f"dense_reward: must be a finite number >= 0, got {dense_reward!r}")
-        self.split = split
-        self.obs_mode = obs_mode
-        self.image_size = _check_int("image_size", image_size, 16)
-        self.render_size = _check_int("render_size", render_size, 16)
-        self.substeps = _check_int("substeps", substeps, 1)
-        self.max_episode_steps = _check_int("max_steps", max_steps, 1)
-        self.level_every = _check_int("level_every", level_every, 1)
-        self.dense_reward = float(dense_reward)
-        self.size = size
+        self.split = check_choice("split", split, ("train", "test"))
+        self.obs_mode = check_choice("obs_mode", obs_mode, ("pixels", "symbolic"))
+        self.size = None if size is None else check_choice("size", size, _SIZES)
+        self.image_size = check_int("image_size", image_size, minimum=16, maximum=MAX_IMAGE_SIZE)
+        self.render_size = check_int("render_size", render_size, minimum=16, maximum=MAX_IMAGE_SIZE)
+        self.substeps = check_int("substeps", substeps, minimum=1, maximum=MAX_SUBSTEPS)
+        self.max_episode_steps = check_int("max_steps", max_steps, minimum=1)
+        self.level_every = check_int("level_every", level_every, minimum=1)
+        self.dense_reward = check_float("dense_reward", dense_reward, minimum=0.0)
         self.pool = level_pool(levels, size) if (levels is not None or split == "test") else None
 
         self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32), dtype=np.float32)
@@ -129,8 +129,8 @@ class KinetixWorld(Domain):
 
         self.level: level_format.Level | None = None
         self.sim: Simulation | None = None
-        self._observe = None
-        self._obs = None
+        self._observe: Callable[[], np.ndarray] | None = None
+        self._obs: np.ndarray | None = None
         self._episode = 0
         self._viewer: PixelRenderer | None = None
 
@@ -154,16 +154,14 @@ class KinetixWorld(Domain):
         if not keys:
             return sample_profile(rng)
         if keys == {"alpha", "regime"}:
-            regime = params["regime"]
-            if isinstance(regime, bool) or not isinstance(regime, (int, np.integer)) or regime < 0:
-                raise ValueError(f"regime: must be an int >= 0, got {regime!r}")
-            return dataclasses.replace(drift_physics(params["alpha"]), regime=int(regime))
-        raise ValueError(f"params: Kinetix dynamics take no keys or exactly 'alpha' and 'regime', got {sorted(keys)}")
+            regime = check_int("regime", params["regime"], minimum=0)
+            return replace(drift_physics(params["alpha"]), regime=regime)
+        raise ValueError(f"params must have no keys or exactly 'alpha' and 'regime', got {sorted(keys)}")
 
     def dynamics_id(self, dynamics: PhysicsProfile) -> int:
         """A stable 63-bit content hash (for drift profiles: of the regime only)."""
         if not isinstance(dynamics, PhysicsProfile):
-            raise ValueError(f"dynamics: must be a PhysicsProfile, got {type(dynamics).__name__}")
+            raise TypeError(f"dynamics must be a PhysicsProfile, got {show(dynamics)}")
         if dynamics.regime is not None:
             text = f"drift:{dynamics.regime}"
         else:
@@ -175,7 +173,7 @@ class KinetixWorld(Domain):
                 g.motor_speed,
                 g.joint_stiffness,
                 g.base_friction,
-                dynamics.restitution if dynamics.restitution is not None else -1.0,
+                *(-1.0 if v is None else v for v in (dynamics.restitution, dynamics.density_scale, dynamics.friction)),
             )
             text = "profile:" + ",".join(float(v).hex() for v in values) + f":{dynamics.object_seed}"
         digest = hashlib.blake2b(text.encode(), digest_size=8).digest()
@@ -207,6 +205,8 @@ class KinetixWorld(Domain):
 
     def step_world(self, action):
         """One agent step; after a blow-up the last valid observation is returned."""
+        if self.sim is None:
+            raise RuntimeError("step_world() before reset_world()")
         reward, done, success, extra = self.sim.step(action)
         if not extra.get("nonfinite"):
             self._obs = self._observe()
