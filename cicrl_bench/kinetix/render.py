@@ -2,11 +2,14 @@
 
 Pixels (:class:`PixelRenderer`): the whole 5 m × 5 m world as an RGB ``uint8`` image, y up.
 Background light grey, floor dark grey. Bodies are filled with their role colour — neutral grey,
-green, blue, red — in a dark shade when fixed and a light one when they move; circles carry a
-spoke so that rotation is visible. Joints are dots at their pivot: a motor joint in its slot's
-colour (slots 0–3: yellow, magenta, cyan, orange), a free hinge white, a fixed joint black.
-A thruster is a triangle pointing where it pushes, in its slot's colour (purple, brown), brighter
-while firing. Static parts are drawn once per episode.
+green, blue, red — in a dark shade when fixed and a light one when they move, and outlined in
+near-black *outside* their fill: every outline is drawn before every fill, so an outline never
+covers a shape's fill and a shape thinner than a pixel still shows its colour. Circles at least
+3 px wide carry a spoke in a darker shade of their fill so that rotation is visible. Joints are
+dots at their pivot: a motor joint in its slot's colour (slots 0–3: yellow, magenta, cyan,
+orange), a free hinge white, a fixed joint black. A thruster is a triangle pointing where it
+pushes, in its slot's colour (purple, brown), brighter while firing. Static parts are drawn once
+per episode. Frames are fresh, writable arrays that the caller owns.
 
 Symbolic (:class:`SymbolicFeatures`): a float32 vector of fixed length :data:`SYMBOLIC_SIZE` made
 of row blocks, absent entities all zeros (presence flag 0). Bodies are listed in level order,
@@ -78,17 +81,27 @@ MOTOR_COLOURS = ((245, 210, 0), (210, 0, 210), (0, 210, 210), (255, 130, 0))
 THRUSTER_COLOURS = ((130, 40, 230), (150, 90, 20))
 OUTLINE = (20, 20, 20)
 
+#: What the renderer keeps per body: state offset, polygon vertices (None for a circle), circle
+#: radius in pixels, fill colour.
+_BodyItem = tuple[int, "list[tuple[float, float]] | None", float, tuple[int, int, int]]
+
 
 def pixel_space(image_size: int) -> spaces.Box:
     """The space of pixel observations of side ``image_size``."""
     return spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
 
 
+def _spoke_colour(colour: tuple[int, int, int]) -> tuple[int, int, int]:
+    r, g, b = colour
+    return (r * 3 // 5, g * 3 // 5, b * 3 // 5)
+
+
 class PixelRenderer:
     """Draws one simulation at ``image_size`` × ``image_size`` pixels.
 
-    The static scene is drawn once; each frame pastes it into a reused image and draws the
-    moving parts from :attr:`Simulation.state`.
+    The static scene (floor, fixed bodies) is drawn once. Each frame pastes it into a reused
+    image, draws the outlines of the moving bodies, the fills of the fixed bodies again (so no
+    moving outline covers them), the fills of the moving bodies, then joints and thrusters.
     """
 
     def __init__(self, sim: Simulation, image_size: int):
@@ -101,25 +114,27 @@ class PixelRenderer:
         base = Image.new("RGB", (image_size, image_size), BACKGROUND)
         draw = ImageDraw.Draw(base)
         draw.rectangle([0, (WORLD_SIZE - FLOOR_TOP) * self.scale, image_size, image_size], fill=FLOOR)
-        self._moving = []
+        self._moving: list[_BodyItem] = []
+        self._fixed: list[_BodyItem] = []
         for offset, spec in zip(sim.state_offset, level.bodies):
             colour = ROLE_COLOURS[spec.role][1 if spec.fixed else 0]
-            local = None if spec.shape == "circle" else [(float(x), float(y)) for x, y in spec.vertices]
-            item = (offset, local, None if local else spec.radius * self.scale, colour)
-            if spec.fixed:
-                self._draw_body(draw, item)
-            else:
-                self._moving.append(item)
+            local = None if spec.vertices is None else [(float(x), float(y)) for x, y in spec.vertices]
+            radius = max(0.5, (spec.radius or 0.0) * self.scale)  # a circle always covers a pixel
+            (self._fixed if spec.fixed else self._moving).append((offset, local, radius, colour))
+        for item in self._fixed:
+            self._draw_body(draw, item, outline=True)
+        for item in self._fixed:
+            self._draw_body(draw, item, outline=False)
         index = {b.id: i for i, b in enumerate(level.bodies)}
         self._joints = []
         for j in level.joints:
             a = sim.bodies[index[j.a]]
-            local = a.world_to_local(j.anchor)
+            pivot = a.world_to_local(j.anchor)
             if j.type == "fixed":
                 colour = (0, 0, 0)
             else:
                 colour = MOTOR_COLOURS[j.motor.slot] if j.motor is not None else (255, 255, 255)
-            self._joints.append((a, local, colour))
+            self._joints.append((a, (pivot.x, pivot.y), colour))
         self._thrusters = []
         for t in level.thrusters:
             i = index[t.body]
@@ -130,43 +145,56 @@ class PixelRenderer:
         self._image = base.copy()
         self._draw = ImageDraw.Draw(self._image)
 
-    def _draw_body(self, draw: ImageDraw.ImageDraw, item):
+    def _draw_body(self, draw: ImageDraw.ImageDraw, item: _BodyItem, *, outline: bool) -> None:
+        """The outline (a one-pixel band around the shape) or the fill of one body."""
         offset, local, r, colour = item
         angle, x, y = self.sim.state[offset : offset + 3]
         scale = self.scale
         c, s = math.cos(angle), math.sin(angle)
         if local is None:
             cx, cy = x * scale, (WORLD_SIZE - y) * scale
-            draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour, outline=OUTLINE)
-            draw.line([cx, cy, cx + r * c, cy - r * s], fill=OUTLINE, width=self._spoke)
+            if outline:
+                draw.ellipse([cx - r - 1, cy - r - 1, cx + r + 1, cy + r + 1], fill=OUTLINE)
+                return
+            draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour, outline=colour)
+            if r >= 1.5:
+                draw.line([cx, cy, cx + r * c, cy - r * s], fill=_spoke_colour(colour), width=self._spoke)
+            return
+        pts = [((x + lx * c - ly * s) * scale, (WORLD_SIZE - (y + lx * s + ly * c)) * scale) for lx, ly in local]
+        if outline:
+            draw.polygon(pts, fill=OUTLINE, outline=OUTLINE, width=2)
         else:
-            pts = [((x + lx * c - ly * s) * scale, (WORLD_SIZE - (y + lx * s + ly * c)) * scale) for lx, ly in local]
-            draw.polygon(pts, fill=colour, outline=OUTLINE)
+            draw.polygon(pts, fill=colour, outline=colour)
 
     def pixels(self) -> np.ndarray:
-        """The current frame, shape ``(image_size, image_size, 3)``, dtype uint8."""
+        """The current frame: a new writable ``uint8`` array of shape ``(image_size, image_size, 3)``."""
         img, draw = self._image, self._draw
         img.paste(self._base)
         draw_body = self._draw_body
         for item in self._moving:
-            draw_body(draw, item)
+            draw_body(draw, item, outline=True)
+        if self._moving:
+            for item in self._fixed:
+                draw_body(draw, item, outline=False)
+        for item in self._moving:
+            draw_body(draw, item, outline=False)
         m, scale = self.mark, self.scale
         for body, local, colour in self._joints:
             x, y = body.local_to_world(local)
             cx, cy = x * scale, (WORLD_SIZE - y) * scale
-            draw.ellipse([cx - m, cy - m, cx + m, cy + m], fill=colour, outline=OUTLINE)
+            draw.ellipse([cx - m, cy - m, cx + m, cy + m], fill=colour)
         state, thrust = self.sim.state, self.sim.thrust
-        L = 2.5 * m
+        length = 2.5 * m
         for k, (body, offset, point, angle, colour, firing) in enumerate(self._thrusters):
             x, y = body.local_to_world(point)
             a = state[offset] + angle
             cx, cy = x * scale, (WORLD_SIZE - y) * scale
             c, s = math.cos(a), -math.sin(a)
-            tip = (cx + L * c, cy + L * s)
-            left = (cx - L * 0.6 * c - L * 0.6 * s, cy - L * 0.6 * s + L * 0.6 * c)
-            right = (cx - L * 0.6 * c + L * 0.6 * s, cy - L * 0.6 * s - L * 0.6 * c)
-            draw.polygon([tip, left, right], fill=colour if thrust[k] == 0 else firing, outline=OUTLINE)
-        return np.frombuffer(img.tobytes(), dtype=np.uint8).reshape(self.size, self.size, 3)
+            tip = (cx + length * c, cy + length * s)
+            left = (cx - length * 0.6 * (c + s), cy - length * 0.6 * (s - c))
+            right = (cx - length * 0.6 * (c - s), cy - length * 0.6 * (s + c))
+            draw.polygon([tip, left, right], fill=colour if thrust[k] == 0 else firing)
+        return np.array(img)
 
 
 def _bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -212,13 +240,13 @@ class SymbolicFeatures:
         joint_rows = vec[off_j : off_j + MAX_JOINTS * JOINT_FEATURES].reshape(MAX_JOINTS, JOINT_FEATURES)
         off_t = off_j + MAX_JOINTS * JOINT_FEATURES
         tail = 11 + 2 * MAX_VERTICES
-        targets = []  # vector index of each changing entry, in the order features() lists them
+        targets: list[int] = []  # vector index of each changing entry, in the order features() lists them
         self._body_offsets = []  # state records of the moving bodies
         for i, (b, body) in enumerate(zip(level.bodies, sim.bodies)):
             row = body_rows[i]
             row[0] = 1.0
-            if b.shape == "circle":
-                row[8], row[9] = 1.0, b.radius
+            if b.vertices is None:
+                row[8], row[9] = 1.0, b.radius or 0.0
             else:
                 row[10] = len(b.vertices) / MAX_VERTICES
                 flat = np.asarray(b.vertices, dtype=np.float64).ravel()
@@ -269,7 +297,7 @@ class SymbolicFeatures:
         """The current symbolic observation (a fresh float32 array)."""
         state = self.sim.state
         sin, cos = math.sin, math.cos
-        values = []
+        values: list[float] = []
         for o in self._body_offsets:
             angle, x, y, vx, vy, w = state[o : o + STATE_RECORD]
             values += (x, y, sin(angle), cos(angle), vx, vy, w)

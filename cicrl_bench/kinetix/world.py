@@ -205,7 +205,7 @@ class KinetixWorld(Domain):
 
     def step_world(self, action):
         """One agent step; after a blow-up the last valid observation is returned."""
-        if self.sim is None:
+        if self.sim is None or self._observe is None:
             raise RuntimeError("step_world() before reset_world()")
         reward, done, success, extra = self.sim.step(action)
         if not extra.get("nonfinite"):
