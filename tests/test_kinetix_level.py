@@ -310,3 +310,49 @@ def test_schema_agrees_with_the_loader():
         data = example_dict()
         _set(data, where, value)
         assert list(validator.iter_errors(data)), message
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ('{"format": ' + "9" * 5000 + "}", "invalid JSON"),
+        (b"\xff\xfe\x00binary\x80", "not UTF-8 text"),
+        (EXAMPLE.read_text().replace('"version": 1', '"version": 1e400'), "unsupported version"),
+        (" " * (lv.MAX_FILE_BYTES + 1), "exceeds"),
+    ],
+    ids=["deep-nesting", "5000-digit-literal", "binary", "overflowing-float", "too-large"],
+)
+def test_malformed_text_is_a_level_error_naming_the_file(tmp_path, text, message):
+    path = tmp_path / "bad.json"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    with pytest.raises(lv.LevelError, match=rf"^{re.escape(str(path))}: .*{message}"):
+        lv.load(path)
+    with pytest.raises(lv.LevelError, match=rf"^src: .*{message}"):
+        lv.loads(text, source="src")
+
+
+def test_huge_numbers_anywhere_are_level_errors():
+    for where in (("bodies", 0, "position"), ("joints", 0, "anchor"), ("physics", "gravity")):
+        for bad in (10**300, -(10**4000), 1e308):
+            data = example_dict()
+            _set(data, where, [bad, 1.0] if where[-1] in ("position", "anchor") else bad)
+            with pytest.raises(lv.LevelError, match=r"^h\.json: "):
+                lv.loads(json.dumps(data), source="h.json")
+
+
+def test_the_reported_crashing_levels_are_refused_at_load():
+    """Density 1e308 on motorised bodies aborted the interpreter, on a thruster body gave NaN
+    observations, and a circle of radius 1e-300 raised ZeroDivisionError at every reset."""
+    data = example_dict()
+    for body in data["bodies"][:3]:
+        body["density"] = 1e308
+    with pytest.raises(lv.LevelError, match=r"bodies\[0\]\.density: must be <= 100"):
+        lv.loads(json.dumps(data), source="m.json")
+    data = example_dict()
+    data["bodies"][1]["radius"] = 1e-300
+    with pytest.raises(lv.LevelError, match=r"bodies\[1\]\.radius: must be >= 0\.01"):
+        lv.loads(json.dumps(data), source="r.json")

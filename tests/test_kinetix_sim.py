@@ -278,3 +278,50 @@ def test_symbolic_space_covers_a_pivot_far_from_its_body_at_the_position_bound()
     obs = features.features()
     assert obs[MAX_BODIES * BODY_FEATURES + 1] < POSITION_BOUNDS[0] - 5 * math.sqrt(2)  # the pivot
     assert symbolic_space().contains(obs)
+
+
+@pytest.mark.parametrize(
+    "action, error",
+    [
+        ("abcdef", TypeError),
+        (["0"] * 6, TypeError),
+        (np.array([0.5 + 1j] + [0] * 5), TypeError),
+        ({"motor": 1}, TypeError),
+        ([[0, 0], [0]], TypeError),
+        (np.zeros(6, dtype=bool), TypeError),
+        (None, TypeError),
+        (np.zeros(7), ValueError),
+        ([0, 0, 0, 0, 0, 2], ValueError),
+    ],
+    ids=["string", "strings", "complex", "dict", "ragged", "bool", "none", "shape", "range"],
+)
+def test_step_rejects_non_numeric_actions_naming_the_action(action, error):
+    sim = sim_of(drop_onto("blue"))
+    with pytest.raises(error, match=r"^action "):
+        sim.step(action)
+    assert sim.steps == 0 and sim.actions == []
+
+
+def test_an_unvalidated_level_with_impossible_masses_is_refused_before_pymunk_sees_it():
+    from dataclasses import replace
+
+    level = lv.load(levels_dir() / "kinetix" / "example_car.json")
+    tiny = (level.bodies[0], replace(level.bodies[1], radius=1e-300), *level.bodies[2:])
+    with pytest.raises(lv.LevelError, match=r"bodies\[1\] \('wheel_back'\): mass 0\.0"):
+        Simulation(replace(level, bodies=tiny), ph.PhysicsProfile(level.physics))
+    dense = tuple(replace(b, density=1e308) if not b.fixed else b for b in level.bodies)
+    with pytest.raises(lv.LevelError, match=r"motor of joint 'chassis'-'wheel_back': torque inf is not finite"):
+        Simulation(replace(level, bodies=dense), ph.PhysicsProfile(level.physics))
+    thrust = lv.load(levels_dir() / "kinetix" / "thrust_over.json")
+    bodies = tuple(replace(b, density=1e308) if not b.fixed else b for b in thrust.bodies)
+    with pytest.raises(lv.LevelError, match="is not finite"):
+        Simulation(replace(thrust, bodies=bodies), ph.PhysicsProfile(thrust.physics))
+
+
+def test_a_starting_state_outside_the_bounds_is_refused():
+    from dataclasses import replace
+
+    level = drop_onto("blue")
+    far = replace(level, bodies=(replace(level.bodies[0], position=(1e6, 2.0)), *level.bodies[1:]))
+    with pytest.raises(lv.LevelError, match="starting state"):
+        Simulation(far, ph.PhysicsProfile(level.physics))

@@ -771,7 +771,7 @@ def load(path: str | Path) -> Level:
     except OSError as e:
         raise LevelError(f"{path}: cannot read level file: {e.strerror or e}") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise LevelError(f"{path}: level file larger than {MAX_FILE_BYTES} bytes")
+        raise LevelError(f"{path}: level file exceeds {MAX_FILE_BYTES} bytes")
     return loads(raw, source=str(path))
 
 

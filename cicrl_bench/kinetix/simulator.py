@@ -109,7 +109,12 @@ def _combine_contact(arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) ->
 
 
 def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
-    """The pymunk scene of ``level`` under ``profile``, with motors and thrusters wired but idle."""
+    """The pymunk scene of ``level`` under ``profile``, with motors and thrusters wired but idle.
+
+    Raises :class:`~cicrl_bench.kinetix.level.LevelError` for a body whose mass or moment is not
+    finite and positive (only a level that skipped validation can have one), before anything
+    could hand Chipmunk a non-finite value.
+    """
     g = profile.globals
     space = pymunk.Space()
     space.gravity = (0.0, -g.gravity)
@@ -159,6 +164,11 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
         shape.collision_type = ROLES.index(spec.role)
         shape.filter = pymunk.ShapeFilter(group=groups.get(comp[i], 0))
         space.add(body, shape)
+        if not (spec.fixed or (0.0 < body.mass < math.inf and 0.0 < body.moment < math.inf)):
+            raise LevelError(
+                f"{level.name}: bodies[{i}] ({spec.id!r}): mass {body.mass!r} and moment {body.moment!r} "
+                "must be finite and positive (is the level validated?)"
+            )
         bodies.append(body)
         shapes.append(shape)
 
@@ -181,9 +191,13 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
                 motor = pymunk.SimpleMotor(a, b, 0.0)
                 motor.max_force = 0.0
                 axial = 1.0 / (inv_inertia(a) + inv_inertia(b))
-                motors.append(
-                    (motor, j.motor.slot, -j.motor.speed * g.motor_speed, g.motor_power * j.motor.power * axial)
-                )
+                torque = g.motor_power * j.motor.power * axial
+                if not math.isfinite(torque):
+                    raise LevelError(
+                        f"{level.name}: motor of joint {j.a!r}-{j.b!r}: torque {torque!r} is not finite "
+                        "(is the level validated?)"
+                    )
+                motors.append((motor, j.motor.slot, -j.motor.speed * g.motor_speed, torque))
                 cons.append(motor)
         for con in cons:
             con.error_bias = error_bias
@@ -195,6 +209,10 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
         spec = level.bodies[i]
         area = math.pi * (spec.radius or 0.0) ** 2 if spec.vertices is None else abs(polygon_area(spec.vertices))
         cap = g.thruster_power * t.power * spec.density * area
+        if not math.isfinite(cap):
+            raise LevelError(
+                f"{level.name}: thruster on {t.body!r}: force {cap!r} is not finite (is the level validated?)"
+            )
         thrusters.append((bodies[i], t.slot, cap, math.cos(t.angle), math.sin(t.angle), t.position))
     return _Scene(space, bodies, shapes, motors, thrusters, rest_angles)
 
@@ -259,15 +277,7 @@ class Simulation:
         self.thrust = np.zeros(len(self._thrusters))  # current thrust level per thruster, for drawing
 
     def _check_start(self) -> None:
-        """Refuse a scene whose masses, inertias or starting state are not finite."""
-        for spec, body in zip(self.level.bodies, self.bodies):
-            if body.body_type != pymunk.Body.STATIC and not (
-                0.0 < body.mass < math.inf and 0.0 < body.moment < math.inf
-            ):
-                raise LevelError(
-                    f"{self.level.name}: body {spec.id!r}: mass {body.mass!r} and moment {body.moment!r} "
-                    "must be finite and positive under this profile"
-                )
+        """Refuse a starting state that is not finite or not inside the bounds (masses: :func:`build_space`)."""
         if not self._in_bounds():
             raise LevelError(f"{self.level.name}: the starting state is not finite or not inside the bounds")
 
