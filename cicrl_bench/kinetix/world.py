@@ -93,7 +93,12 @@ def level_pool(levels: Sequence[str | Path] | None = None, size: str | None = No
 
 
 class KinetixWorld(Domain):
-    """Kinetix-NS inner episodes (see the module docstring for levels, dynamics and spaces)."""
+    """Kinetix-NS inner episodes (see the module docstring for levels, dynamics and spaces).
+
+    A world pickles and deep-copies at any point of a lifetime; the copy's simulation is rebuilt
+    from the level and profile and replays the episode's actions, so under the same actions it
+    continues bit for bit like the original.
+    """
 
     def __init__(
         self,
@@ -195,21 +200,39 @@ class KinetixWorld(Domain):
             dense_reward=self.dense_reward,
             max_steps=self.max_episode_steps,
         )
-        if self.obs_mode == "pixels":
-            self._observe = PixelRenderer(self.sim, self.image_size).pixels
-        else:
-            self._observe = SymbolicFeatures(self.sim).features
-        self._viewer = None
-        self._obs = self._observe()
+        self._obs = self._watch(self.sim)()
         return self._obs
+
+    def _watch(self, sim: Simulation) -> Callable[[], np.ndarray]:
+        """Set up the observation of ``sim`` (and forget the render view of the last one)."""
+        if self.obs_mode == "pixels":
+            self._observe = PixelRenderer(sim, self.image_size).pixels
+        else:
+            self._observe = SymbolicFeatures(sim).features
+        self._viewer = None
+        return self._observe
+
+    # -- copies
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything but the pymunk scene's views: the simulation pickles as its level, profile and actions."""
+        state = self.__dict__.copy()
+        state["_observe"] = state["_viewer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self.sim is not None:
+            self._watch(self.sim)
 
     def step_world(self, action):
         """One agent step; after a blow-up the last valid observation is returned."""
-        if self.sim is None or self._observe is None:
+        if self.sim is None or self._observe is None or self._obs is None:
             raise RuntimeError("step_world() before reset_world()")
         reward, done, success, extra = self.sim.step(action)
-        if not extra.get("nonfinite"):
-            self._obs = self._observe()
+        if extra.get("nonfinite"):
+            return self._obs.copy(), reward, done, success, extra
+        self._obs = self._observe()
         return self._obs, reward, done, success, extra
 
     def render(self, mode: str):
