@@ -77,6 +77,7 @@ __all__ = [
     "BOUNDARY_FRICTION",
     "BOUNDARY_INDEX",
     "BOUNDARY_RESTITUTION",
+    "CORNER_GLOBALS",
     "DRIFT_END",
     "DRIFT_PARAMETERS",
     "DRIFT_START",
@@ -84,6 +85,7 @@ __all__ = [
     "TABLE4",
     "GlobalPhysics",
     "PhysicsProfile",
+    "corner_profiles",
     "drift_physics",
     "sample_profile",
 ]
@@ -230,6 +232,46 @@ def sample_profile(rng: np.random.Generator) -> PhysicsProfile:
     """A new Table 4 physics profile: sampled globals and a per-object seed."""
     g = _sample_globals(rng)
     return PhysicsProfile(g, object_seed=int(rng.integers(0, 2**63 - 1)))
+
+
+#: The parameters whose range ends :func:`corner_profiles` combines: Table 4's globals, motor speed.
+CORNER_GLOBALS = ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")
+
+
+def _ends(name: str) -> tuple[float, float]:
+    if name == "motor_speed":
+        return MOTOR_SPEED_RANGE
+    _, a, b, scale = TABLE4[name]
+    return a * scale, b * scale
+
+
+def corner_profiles() -> list[PhysicsProfile]:
+    """Physics at the corners of Table 4's ranges, for stress tests (72 profiles).
+
+    All ``2**6`` corners of :data:`CORNER_GLOBALS`. Corner ``k`` (bit i set: parameter i at the
+    top of its range) gives every body, the floor and the walls one per-object corner: density
+    factor, friction and restitution at the top of their ranges when bits (0 xor 3), (1 xor 4)
+    and (2 xor 5) of ``k`` are set. Each per-object corner thus meets 8 global corners, and both
+    ends of every global parameter meet both ends of every per-object parameter. Then the 8
+    per-object corners at the default globals.
+    """
+    out = []
+    for k in range(2 ** len(CORNER_GLOBALS)):
+        bits = [(k >> i) & 1 for i in range(len(CORNER_GLOBALS))]
+        g = GlobalPhysics(**{name: _ends(name)[bit] for name, bit in zip(CORNER_GLOBALS, bits)})
+        out.append(_object_corner(g, bits[0] ^ bits[3], bits[1] ^ bits[4], bits[2] ^ bits[5]))
+    for k in range(8):
+        out.append(_object_corner(GlobalPhysics(), k & 1, (k >> 1) & 1, (k >> 2) & 1))
+    return out
+
+
+def _object_corner(g: GlobalPhysics, density: int, friction: int, restitution: int) -> PhysicsProfile:
+    return PhysicsProfile(
+        g,
+        density_scale=_ends("density")[density],
+        friction=_ends("friction")[friction],
+        restitution=_ends("restitution")[restitution],
+    )
 
 
 def drift_physics(alpha: float) -> PhysicsProfile:
