@@ -173,7 +173,7 @@ MAX_NAME = 64
 MAX_DESCRIPTION = 500
 #: Largest level file (or text) the loader reads.
 MAX_FILE_BYTES = 2**20
-_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
+_NAME = re.compile(r"[A-Za-z0-9_-]+")
 _ANGLE = (-2 * math.pi, 2 * math.pi)
 
 #: Bounds ``(low, high)`` of every bounded physical quantity of the format (inclusive, except
@@ -305,12 +305,15 @@ class _Checker:
 
     def obj(self, value, path, required, optional=()) -> dict:
         if not isinstance(value, dict):
-            self.fail(path, f"must be an object, got {_kind(value)}")
+            self.fail(
+                path,
+                f"must be an object, got {_kind(value)}" if path else f"a level is a JSON object, got {_kind(value)}",
+            )
         self.unique_keys(value, path)
         for key in value:
             if key not in required and key not in optional:
                 allowed = ", ".join(sorted((*required, *optional))) or "none"
-                self.fail(_join(path, _shown_key(key)), f"unknown key (allowed: {allowed})")
+                self.fail(_key_path(path, key), f"unknown key (allowed: {allowed})")
         for key in required:
             if key not in value:
                 self.fail(_join(path, key), "missing required field")
@@ -319,7 +322,7 @@ class _Checker:
     def unique_keys(self, value, path):
         duplicates = getattr(value, "duplicates", ())
         if duplicates:
-            self.fail(_join(path, _shown_key(duplicates[0])), "duplicate key (JSON objects may not repeat a key)")
+            self.fail(_key_path(path, duplicates[0]), "duplicate key (JSON objects may not repeat a key)")
 
     def number(self, value, path, bounds=None, *, lo_open=False, nonzero=False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -363,7 +366,7 @@ class _Checker:
             self.fail(path, f"must be one of {', '.join(map(repr, choices))}, got {_kind(value)}")
         if max_len is not None and len(value) > max_len:
             self.fail(path, f"must have at most {max_len} characters, got {len(value)}")
-        if pattern is not None and not pattern.match(value):
+        if pattern is not None and not pattern.fullmatch(value):
             self.fail(path, f"must match [A-Za-z0-9_-]+, got {_kind(value)}")
         return value
 
@@ -389,8 +392,14 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _shown_key(key: str) -> str:
-    return key if len(key) <= 40 else key[:37] + "..."
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _key_path(path: str, key: str) -> str:
+    """``path.key``, or ``path["key"]`` (JSON-quoted, cut to 40 characters) for a key that is not an identifier."""
+    if _IDENTIFIER.fullmatch(key) and len(key) <= 40:
+        return _join(path, key)
+    return f"{path}[{json.dumps(key if len(key) <= 40 else key[:37] + '...')}]"
 
 
 class _JSONObject(dict):
