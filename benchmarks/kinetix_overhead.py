@@ -2,18 +2,22 @@
 
     python benchmarks/kinetix_overhead.py [--steps 5000] [--substeps 2]
 
-Two scenes: the shipped 4-body ``example_car`` (2 motors on one slot) and an 8-body scene
+Three scenes: the shipped 4-body ``example_car`` (2 motors on one slot), an 8-body scene
 written by this script (a car with 2 motors on separate slots, a hinged arm, a thruster, three
-loose shapes). Each is timed through ``gymnasium.make("CICRL/Kinetix-NS-v0", ...)`` (lifetime
+loose shapes), and the default training distribution (``split="train"``: procedural levels of
+the default size, a new one every 5 inner episodes, level generation included). Each is timed
+at the default pixel size through ``gymnasium.make("CICRL/Kinetix-NS-v0", ...)`` (lifetime
 protocol and gymnasium wrappers included; a new lifetime starts when one ends) and through the
 bare ``KinetixWorld`` (a Table 4 profile per inner episode, as the NS schedule), with the same
 random actions; inner episodes that end are restarted, and restarts count.
 
 The raw baseline replays each run's inner episodes in plain pymunk: for every episode it builds
-the same space under the same profile, and for every agent step sets the motors and thrusters
-from the same action and calls ``Space.step`` ``substeps`` times, nothing else. Its final body
-positions are compared with the env's, so both did the same physics. ``cost`` is the time per
-env step over the time per raw step (the target for symbolic observations is <= 2).
+the same space (same level, same profile, Jax2D's contact callback included), and for every
+agent step sets the motors and thrusters from the same action and calls ``Space.step``
+``substeps`` times, nothing else. Its final body positions are compared with the env's, so both
+did the same physics. ``cost`` is the time per env step over the time per raw step, and
+``pixels/symbolic`` the pixel env's steps/s over the symbolic env's on the same scene (the
+target is >= 0.4).
 """
 
 from __future__ import annotations
@@ -30,9 +34,9 @@ from common import row
 
 import cicrl_bench  # noqa: F401  (registers the IDs)
 from cicrl_bench.kinetix import level as level_format
-from cicrl_bench.kinetix.level import NUM_MOTOR_SLOTS
-from cicrl_bench.kinetix.simulator import DT, build_space
-from cicrl_bench.kinetix.world import KinetixWorld
+from cicrl_bench.kinetix.constants import DT, NUM_MOTOR_SLOTS
+from cicrl_bench.kinetix.simulator import build_space
+from cicrl_bench.kinetix.world import DEFAULT_IMAGE_SIZE, KinetixWorld
 from cicrl_bench.resources import levels_dir
 
 ROUNDS = 5  # env and raw are timed alternately; the best of each counts
@@ -103,42 +107,48 @@ def timed(prepare, loop) -> float:
     return time.perf_counter() - start
 
 
-def gym_run(path: str, mode: str, actions: np.ndarray, substeps: int):
+def scene_options(path: str | None) -> dict:
+    """World options of a scene: one level file, or the default training distribution (None)."""
+    return {"split": "train"} if path is None else {"split": "test", "levels": [path]}
+
+
+def gym_run(path: str | None, mode: str, actions: np.ndarray, substeps: int):
     """``(prepare, loop, episodes, final)`` for ``len(actions)`` steps of the registered env.
 
-    ``loop`` records ``[profile, steps]`` per inner episode in ``episodes``; ``final()`` gives the
-    body positions at the end.
+    ``loop`` records ``[level, profile, steps]`` per inner episode in ``episodes``; ``final()``
+    gives the body positions at the end.
     """
-    env = gym.make("CICRL/Kinetix-NS-v0", obs_mode=mode, split="test", levels=[path], substeps=substeps)
+    env = gym.make("CICRL/Kinetix-NS-v0", obs_mode=mode, substeps=substeps, **scene_options(path))
+    domain = env.unwrapped.domain
     episodes: list = []
 
     def prepare():
         episodes.clear()
         env.reset(seed=0)
-        episodes.append([env.unwrapped.dynamics, 0])
+        episodes.append([domain.level, env.unwrapped.dynamics, 0])
         return env
 
     def loop(env):
         for a in actions:
             _, _, terminated, _, info = env.step(a)
-            episodes[-1][1] += 1
+            episodes[-1][2] += 1
             if terminated:
                 env.reset()
             if info["episode_done"]:
-                episodes.append([env.unwrapped.dynamics, 0])
+                episodes.append([domain.level, env.unwrapped.dynamics, 0])
 
-    return prepare, loop, episodes, lambda: [tuple(b.position) for b in env.unwrapped.domain.sim.bodies]
+    return prepare, loop, episodes, lambda: [tuple(b.position) for b in domain.sim.bodies]
 
 
-def world_run(path: str, mode: str, actions: np.ndarray, substeps: int):
+def world_run(path: str | None, mode: str, actions: np.ndarray, substeps: int):
     """Like :func:`gym_run` for the bare ``KinetixWorld``."""
-    world = KinetixWorld(split="test", levels=[path], obs_mode=mode, substeps=substeps)
+    world = KinetixWorld(obs_mode=mode, substeps=substeps, **scene_options(path))
     episodes: list = []
 
     def start(rng):
         profile = world.make_dynamics({}, rng)
         world.reset_world(profile, rng)
-        episodes.append([profile, 0])
+        episodes.append([world.level, profile, 0])
 
     def prepare():
         episodes.clear()
@@ -149,21 +159,21 @@ def world_run(path: str, mode: str, actions: np.ndarray, substeps: int):
 
     def loop(rng):
         for a in actions:
-            episodes[-1][1] += 1
+            episodes[-1][2] += 1
             if world.step_world(a)[2]:
                 start(rng)
 
     return prepare, loop, episodes, lambda: [tuple(b.position) for b in world.sim.bodies]
 
 
-def raw_run(level: level_format.Level, episodes: list, actions: np.ndarray, substeps: int):
+def raw_run(episodes: list, actions: np.ndarray, substeps: int):
     """``(loop, final)``: the raw pymunk replay of ``episodes`` and its final body positions."""
     steps = actions.astype(np.float64).tolist()
     final: list = []
 
     def loop(_):
         i = 0
-        for profile, n in episodes:
+        for level, profile, n in episodes:
             scene = build_space(level, profile)
             space, motors, thrusters = scene.space, scene.motors, scene.thrusters
             for a in steps[i : i + n]:
@@ -185,11 +195,11 @@ def raw_run(level: level_format.Level, episodes: list, actions: np.ndarray, subs
     return loop, final
 
 
-def race(env, level, actions, substeps) -> tuple[float, float, bool]:
+def race(env, actions, substeps) -> tuple[float, float, bool]:
     """Best seconds of the env and of its raw replay, timed alternately; and whether they agree."""
     prepare, loop, episodes, env_final = env
     env_best = timed(prepare, loop)
-    raw_loop, raw_final = raw_run(level, [list(e) for e in episodes], actions, substeps)
+    raw_loop, raw_final = raw_run([list(e) for e in episodes], actions, substeps)
     raw_best = timed(lambda: None, raw_loop)
     for _ in range(ROUNDS - 1):
         env_best = min(env_best, timed(prepare, loop))
@@ -209,21 +219,28 @@ def main() -> None:
         scenes = {
             "example_car (4 bodies)": str(levels_dir() / "kinetix" / "example_car.json"),
             "eight_bodies (8 bodies)": str(eight),
+            "training distribution (procedural M levels)": None,
         }
-        print(f"{args.steps} agent steps of {args.substeps} x 1/60 s, random actions; cost = time per step / raw")
+        print(
+            f"{args.steps} agent steps of {args.substeps} x 1/60 s, random actions, pixels at {DEFAULT_IMAGE_SIZE} px; "
+            "cost = time per step / raw"
+        )
         for name, path in scenes.items():
-            level = level_format.load(path)
             actions = rng.uniform([-1.0] * 4 + [0.0] * 2, 1.0, (args.steps, 6)).astype(np.float32)
             print(f"\n{name}")
+            rates: dict[tuple[str, str], float] = {}
             for mode in ("symbolic", "pixels"):
                 for label, make_run in (("gymnasium.make", gym_run), ("KinetixWorld", world_run)):
                     run = make_run(path, mode, actions, args.substeps)
-                    seconds, raw_seconds, same = race(run, level, actions, args.substeps)
+                    seconds, raw_seconds, same = race(run, actions, args.substeps)
+                    rates[label, mode] = args.steps / seconds
                     print(
                         row(f"  {label} obs_mode={mode}", args.steps / seconds)
                         + f"  cost x{seconds / raw_seconds:4.2f}  (raw {args.steps / raw_seconds:,.0f}/s)"
                         + ("" if same else "  RAW REPLAY DIVERGED")
                     )
+            for label in ("gymnasium.make", "KinetixWorld"):
+                print(f"  {label}: pixels/symbolic {rates[label, 'pixels'] / rates[label, 'symbolic']:.2f}")
 
 
 if __name__ == "__main__":

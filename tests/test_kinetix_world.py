@@ -169,3 +169,22 @@ def test_numpy_scalars_are_accepted_like_python_scalars():
     )
     assert world.dense_reward == pytest.approx(0.2) and type(world.image_size) is int
     assert world.observation_space.shape == (64, 64, 3)
+
+
+def test_every_world_option_is_reachable_from_the_env():
+    import gymnasium as gym
+
+    env = gym.make(
+        "CICRL/Kinetix-NS-v0",
+        split="test",
+        levels=["example_car"],
+        render_mode="rgb_array",
+        render_size=48,
+        image_size=32,
+        max_steps=7,
+    )
+    obs, _ = env.reset(seed=0)
+    assert obs["obs"].shape == (32, 32, 3) and env.render().shape == (48, 48, 3)
+    assert env.unwrapped.domain.max_episode_steps == 7
+    with pytest.raises(TypeError, match="render_sise"):
+        gym.make("CICRL/Kinetix-NS-v0", render_sise=48)

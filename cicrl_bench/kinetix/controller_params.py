@@ -20,7 +20,7 @@ Parameter kinds (:class:`Param`):
 ``action``
     6 numbers: 4 motors in [-1, 1], then 2 thrusters in [0, 1];
 ``actions``
-    a non-empty array of at most 256 actions;
+    a non-empty array of at most one episode (256) of actions;
 ``path``
     2 to 64 points ``[x, y]`` with strictly increasing x, every coordinate in ``[lo, hi]``.
 
@@ -30,6 +30,8 @@ A parameter without a default is required; loading fills in the defaults of the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from cicrl_bench.kinetix.constants import EPISODE_STEPS
 
 __all__ = ["CONTROLLER_PARAMS", "KINDS", "MAX_PATH_POINTS", "Param"]
 
@@ -58,7 +60,7 @@ _BODY = Param("body")
 #: :mod:`cicrl_bench.kinetix.controllers` (a test checks that both list the same names).
 CONTROLLER_PARAMS: dict[str, dict[str, Param]] = {
     "constant": {"action": Param("action")},
-    "cycle": {"actions": Param("actions"), "hold": Param("count", 1, 256, 1)},
+    "cycle": {"actions": Param("actions"), "hold": Param("count", 1, EPISODE_STEPS, 1)},
     "balance_pole": {
         "cart": _BODY,
         "pole": _BODY,
