@@ -88,3 +88,14 @@ def test_the_level_format_loads_without_pymunk():
 def test_every_module_imports_alone_in_a_fresh_process(name):
     out = subprocess.run([sys.executable, "-c", f"import {name}"], cwd=PACKAGE.parent, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_the_kinetix_package_exports_its_public_names_lazily():
+    code = (
+        "import sys, cicrl_bench.kinetix as k; assert 'pymunk' not in sys.modules; "
+        "names = {n: getattr(k, n) for n in k.__all__}; assert 'pymunk' in sys.modules; "
+        "from cicrl_bench.kinetix.env import KinetixEnv; assert names['KinetixEnv'] is KinetixEnv; "
+        "assert set(k.__all__) == set(k._EXPORTS); print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=PACKAGE.parent, capture_output=True, text=True)
+    assert out.stdout.strip() == "ok", out.stderr

@@ -22,7 +22,13 @@ pymunk.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names below, for type checkers; at run time they load on first use
+    from cicrl_bench.kinetix.env import KinetixEnv
+    from cicrl_bench.kinetix.level import Level, LevelError, load, loads, save
+    from cicrl_bench.kinetix.physics import TABLE4, GlobalPhysics, PhysicsProfile, drift_physics, sample_profile
+    from cicrl_bench.kinetix.world import KinetixWorld, level_pool
 
 _EXPORTS = {
     "KinetixEnv": "env",
@@ -40,7 +46,21 @@ _EXPORTS = {
     "sample_profile": "physics",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "TABLE4",
+    "GlobalPhysics",
+    "KinetixEnv",
+    "KinetixWorld",
+    "Level",
+    "LevelError",
+    "PhysicsProfile",
+    "drift_physics",
+    "level_pool",
+    "load",
+    "loads",
+    "sample_profile",
+    "save",
+]
 
 
 def __getattr__(name: str) -> Any:
