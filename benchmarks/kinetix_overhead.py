@@ -195,16 +195,24 @@ def raw_run(episodes: list, actions: np.ndarray, substeps: int):
     return loop, final
 
 
-def race(env, actions, substeps) -> tuple[float, float, bool]:
-    """Best seconds of the env and of its raw replay, timed alternately; and whether they agree."""
-    prepare, loop, episodes, env_final = env
-    env_best = timed(prepare, loop)
-    raw_loop, raw_final = raw_run([list(e) for e in episodes], actions, substeps)
-    raw_best = timed(lambda: None, raw_loop)
-    for _ in range(ROUNDS - 1):
-        env_best = min(env_best, timed(prepare, loop))
-        raw_best = min(raw_best, timed(lambda: None, raw_loop))
-    return env_best, raw_best, raw_final == env_final()
+def race(runs: dict, actions, substeps) -> dict:
+    """Per obs mode: best seconds of the env and of its raw replay, and whether they agree.
+
+    Every round times each mode's env and raw replay in turn, so a change in machine load hits
+    all of them alike; the best of :data:`ROUNDS` rounds counts.
+    """
+    best: dict = {}
+    raws: dict = {}
+    for mode, (prepare, loop, episodes, _) in runs.items():
+        best[mode] = [timed(prepare, loop), np.inf, False]
+        raws[mode] = raw_run([list(e) for e in episodes], actions, substeps)
+    for _ in range(ROUNDS):
+        for mode, (prepare, loop, _episodes, env_final) in runs.items():
+            raw_loop, raw_final = raws[mode]
+            best[mode][0] = min(best[mode][0], timed(prepare, loop))
+            best[mode][1] = min(best[mode][1], timed(lambda: None, raw_loop))
+            best[mode][2] = raw_final == env_final()
+    return best
 
 
 def main() -> None:
@@ -228,19 +236,16 @@ def main() -> None:
         for name, path in scenes.items():
             actions = rng.uniform([-1.0] * 4 + [0.0] * 2, 1.0, (args.steps, 6)).astype(np.float32)
             print(f"\n{name}")
-            rates: dict[tuple[str, str], float] = {}
-            for mode in ("symbolic", "pixels"):
-                for label, make_run in (("gymnasium.make", gym_run), ("KinetixWorld", world_run)):
-                    run = make_run(path, mode, actions, args.substeps)
-                    seconds, raw_seconds, same = race(run, actions, args.substeps)
-                    rates[label, mode] = args.steps / seconds
+            for label, make_run in (("gymnasium.make", gym_run), ("KinetixWorld", world_run)):
+                runs = {mode: make_run(path, mode, actions, args.substeps) for mode in ("symbolic", "pixels")}
+                best = race(runs, actions, args.substeps)
+                for mode, (seconds, raw_seconds, same) in best.items():
                     print(
                         row(f"  {label} obs_mode={mode}", args.steps / seconds)
                         + f"  cost x{seconds / raw_seconds:4.2f}  (raw {args.steps / raw_seconds:,.0f}/s)"
                         + ("" if same else "  RAW REPLAY DIVERGED")
                     )
-            for label in ("gymnasium.make", "KinetixWorld"):
-                print(f"  {label}: pixels/symbolic {rates[label, 'pixels'] / rates[label, 'symbolic']:.2f}")
+                print(f"  {label}: pixels/symbolic {best['symbolic'][0] / best['pixels'][0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ from gymnasium import spaces
 from PIL import Image, ImageDraw
 
 from cicrl_bench.kinetix.constants import FLOOR_TOP, ROLES, WORLD_SIZE
-from cicrl_bench.kinetix.level import MAX_VERTICES, SIZE_CAPS
+from cicrl_bench.kinetix.level import MAX_VERTICES, SIZE_CAPS, polygon_area
 from cicrl_bench.kinetix.simulator import (
     ANGULAR_VELOCITY_BOUND,
     POSITION_BOUNDS,
@@ -81,14 +81,34 @@ MOTOR_COLOURS = ((245, 210, 0), (210, 0, 210), (0, 210, 210), (255, 130, 0))
 THRUSTER_COLOURS = ((130, 40, 230), (150, 90, 20))
 OUTLINE = (20, 20, 20)
 
-#: What the renderer keeps per body: state offset, polygon vertices (None for a circle), circle
-#: radius in pixels, fill colour.
-_BodyItem = tuple[int, "list[tuple[float, float]] | None", float, tuple[int, int, int]]
+#: What the renderer keeps per body: state offset, polygon vertices and the same polygon grown by
+#: one pixel for its outline (both None for a circle), circle radius in pixels, fill colour.
+_BodyItem = tuple[
+    int, "list[tuple[float, float]] | None", "list[tuple[float, float]] | None", float, tuple[int, int, int]
+]
 
 
 def pixel_space(image_size: int) -> spaces.Box:
     """The space of pixel observations of side ``image_size``."""
     return spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
+
+
+def _grown(vertices: list[tuple[float, float]], margin: float) -> list[tuple[float, float]]:
+    """The convex polygon ``vertices`` with every edge pushed ``margin`` outwards (mitred corners, capped)."""
+    n = len(vertices)
+    sign = 1.0 if polygon_area(vertices) > 0 else -1.0
+    normals = []
+    for i in range(n):
+        (x0, y0), (x1, y1) = vertices[i], vertices[(i + 1) % n]
+        length = math.hypot(x1 - x0, y1 - y0)
+        normals.append((sign * (y1 - y0) / length, -sign * (x1 - x0) / length))
+    out = []
+    for i in range(n):
+        (ax, ay), (bx, by) = normals[i - 1], normals[i]
+        k = margin / max(1.0 + ax * bx + ay * by, 2.0 / 9.0)  # a miter at most 3 margins long
+        x, y = vertices[i]
+        out.append((x + k * (ax + bx), y + k * (ay + by)))
+    return out
 
 
 def _spoke_colour(colour: tuple[int, int, int]) -> tuple[int, int, int]:
@@ -120,7 +140,8 @@ class PixelRenderer:
             colour = ROLE_COLOURS[spec.role][1 if spec.fixed else 0]
             local = None if spec.vertices is None else [(float(x), float(y)) for x, y in spec.vertices]
             radius = max(0.5, (spec.radius or 0.0) * self.scale)  # a circle always covers a pixel
-            (self._fixed if spec.fixed else self._moving).append((offset, local, radius, colour))
+            outline = None if local is None else _grown(local, 1.0 / self.scale)
+            (self._fixed if spec.fixed else self._moving).append((offset, local, outline, radius, colour))
         for item in self._fixed:
             self._draw_body(draw, item, outline=True)
         for item in self._fixed:
@@ -147,7 +168,7 @@ class PixelRenderer:
 
     def _draw_body(self, draw: ImageDraw.ImageDraw, item: _BodyItem, *, outline: bool) -> None:
         """The outline (a one-pixel band around the shape) or the fill of one body."""
-        offset, local, r, colour = item
+        offset, local, grown, r, colour = item
         angle, x, y = self.sim.state[offset : offset + 3]
         scale = self.scale
         c, s = math.cos(angle), math.sin(angle)
@@ -160,11 +181,10 @@ class PixelRenderer:
             if r >= 1.5:
                 draw.line([cx, cy, cx + r * c, cy - r * s], fill=_spoke_colour(colour), width=self._spoke)
             return
-        pts = [((x + lx * c - ly * s) * scale, (WORLD_SIZE - (y + lx * s + ly * c)) * scale) for lx, ly in local]
-        if outline:
-            draw.polygon(pts, fill=OUTLINE, outline=OUTLINE, width=2)
-        else:
-            draw.polygon(pts, fill=colour, outline=colour)
+        shape = (grown if outline else local) or ()
+        pts = [((x + lx * c - ly * s) * scale, (WORLD_SIZE - (y + lx * s + ly * c)) * scale) for lx, ly in shape]
+        ink = OUTLINE if outline else colour
+        draw.polygon(pts, fill=ink, outline=ink)
 
     def pixels(self) -> np.ndarray:
         """The current frame: a new writable ``uint8`` array of shape ``(image_size, image_size, 3)``."""
@@ -194,7 +214,7 @@ class PixelRenderer:
             left = (cx - length * 0.6 * (c + s), cy - length * 0.6 * (s - c))
             right = (cx - length * 0.6 * (c - s), cy - length * 0.6 * (s + c))
             draw.polygon([tip, left, right], fill=colour if thrust[k] == 0 else firing)
-        return np.array(img)
+        return np.frombuffer(bytearray(img.tobytes()), dtype=np.uint8).reshape(self.size, self.size, 3)
 
 
 def _bounds() -> tuple[np.ndarray, np.ndarray]:

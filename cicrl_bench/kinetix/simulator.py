@@ -40,6 +40,7 @@ from typing import Any, cast
 
 import numpy as np
 import pymunk
+import pymunk._chipmunk_cffi
 import pymunk.batch
 
 from cicrl_bench._checks import check_float, check_int, show
@@ -100,12 +101,23 @@ class _Scene:
     rest_angles: list[float]  # b.angle − a.angle at the start, per joint
 
 
+# The contact callback runs for every touching pair at every physics step, so it talks to
+# Chipmunk through pymunk's cffi layer (the calls behind ``Arbiter.shapes``, ``Shape.friction``,
+# ``Arbiter.friction``...) without building Python shape objects: a third of the step time otherwise.
+_cp = pymunk._chipmunk_cffi.lib
+_ffi = pymunk._chipmunk_cffi.ffi
+
+
 def _combine_contact(arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
     """Jax2D's contact rules: friction ``sqrt(μ_i² + μ_j²)`` of the shapes' ``base_friction · friction``
-    values, restitution ``min(r_i, r_j)`` (pymunk would multiply both)."""
-    a, b = arbiter.shapes
-    arbiter.friction = math.hypot(a.friction, b.friction)
-    arbiter.restitution = min(a.elasticity, b.elasticity)
+    values, restitution ``min(r_i, r_j)`` (pymunk would multiply both). ``data`` holds the space's
+    two shape-pointer slots."""
+    arb = arbiter._arbiter
+    slot_a, slot_b = data
+    _cp.cpArbiterGetShapes(arb, slot_a, slot_b)
+    a, b = slot_a[0], slot_b[0]
+    _cp.cpArbiterSetFriction(arb, math.hypot(_cp.cpShapeGetFriction(a), _cp.cpShapeGetFriction(b)))
+    _cp.cpArbiterSetRestitution(arb, min(_cp.cpShapeGetElasticity(a), _cp.cpShapeGetElasticity(b)))
 
 
 def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
@@ -136,7 +148,9 @@ def build_space(level: Level, profile: PhysicsProfile) -> _Scene:
         s.elasticity = boundary_restitution
         space.add(s)
     # Shapes carry base_friction · friction_i; each contact then combines the two as Jax2D does.
-    space.on_collision(None, None, pre_solve=_combine_contact)
+    space.on_collision(
+        None, None, pre_solve=_combine_contact, data=(_ffi.new("cpShape *[1]"), _ffi.new("cpShape *[1]"))
+    )
 
     index = {b.id: i for i, b in enumerate(level.bodies)}
     pairs = [(index[j.a], index[j.b]) for j in level.joints]
