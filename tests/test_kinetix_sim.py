@@ -160,9 +160,12 @@ def test_jointed_bodies_do_not_collide():
 
 
 def test_sampled_profiles_stay_inside_table4_and_reach_the_simulation():
-    """Table 4 through the path the env takes: ``sample_profile`` → ``PhysicsProfile.objects`` → pymunk."""
+    """Table 4 through the path the env takes: ``KinetixWorld.make_dynamics`` → ``PhysicsProfile`` → pymunk."""
+    from cicrl_bench.kinetix.world import KinetixWorld
+
+    world = KinetixWorld(split="test", levels=["example_car"], obs_mode="symbolic")
     rng = np.random.default_rng(0)
-    profiles = [ph.sample_profile(rng) for _ in range(2000)]
+    profiles = [world.make_dynamics({}, rng) for _ in range(2000)]
     g = {
         k: np.array([getattr(p.globals, k) for p in profiles])
         for k in ("gravity", "thruster_power", "motor_power", "joint_stiffness", "base_friction", "motor_speed")
