@@ -25,6 +25,7 @@ import math
 import numpy as np
 import pymunk
 
+from cicrl_bench._checks import check_choice, check_int
 from cicrl_bench.kinetix.constants import EPISODE_STEPS, FLOOR_TOP, NUM_MOTOR_SLOTS, NUM_THRUSTER_SLOTS, WORLD_SIZE
 from cicrl_bench.kinetix.level import (
     SIZE_CAPS,
@@ -278,12 +279,9 @@ def generate_level(
     rng: np.random.Generator, size: str = "M", *, noop_steps: int = EPISODE_STEPS, max_attempts: int = 100
 ) -> Level:
     """A random valid level of size class ``size`` that doing nothing does not solve."""
-    if size not in SIZE_CAPS:
-        raise ValueError(f"size: must be one of {', '.join(map(repr, SIZE_CAPS))}, got {size!r}")
-    if isinstance(max_attempts, bool) or not isinstance(max_attempts, int) or max_attempts < 1:
-        raise ValueError(f"max_attempts: must be an int >= 1, got {max_attempts!r}")
-    if isinstance(noop_steps, bool) or not isinstance(noop_steps, int) or noop_steps < 0:
-        raise ValueError(f"noop_steps: must be an int >= 0, got {noop_steps!r}")
+    check_choice("size", size, tuple(SIZE_CAPS))
+    max_attempts = check_int("max_attempts", max_attempts, minimum=1)
+    noop_steps = check_int("noop_steps", noop_steps, minimum=0)
     zero = np.zeros(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
     for _ in range(max_attempts):
         level = _grow(rng, size)
