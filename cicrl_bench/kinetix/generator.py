@@ -1,4 +1,4 @@
-"""Procedural Kinetix-NS training levels, after the anchor's random S/M/L level distribution.
+"""Procedural Kinetix-NS training levels, after Kinetix's random S/M/L level distribution.
 
 A level is grown shape by shape, up to its size class's caps (:data:`~cicrl_bench.kinetix.level.SIZE_CAPS`):
 
@@ -25,13 +25,10 @@ import math
 import numpy as np
 import pymunk
 
+from cicrl_bench._checks import check_choice, check_int
+from cicrl_bench.kinetix.constants import EPISODE_STEPS, FLOOR_TOP, NUM_MOTOR_SLOTS, NUM_THRUSTER_SLOTS, WORLD_SIZE
 from cicrl_bench.kinetix.level import (
-    EPISODE_STEPS,
-    FLOOR_TOP,
-    NUM_MOTOR_SLOTS,
-    NUM_THRUSTER_SLOTS,
     SIZE_CAPS,
-    WORLD_SIZE,
     Body,
     Joint,
     Level,
@@ -62,7 +59,7 @@ def _random_geometry(rng: np.random.Generator, lo: float, hi: float):
 
 
 def _local_point(rng: np.random.Generator, vertices, radius):
-    """A random point inside a shape (a circle's centre, as the anchor's connections use)."""
+    """A random point inside a shape (a circle's centre, as Kinetix's connections use)."""
     if vertices is None:
         return (0.0, 0.0)
     w = rng.dirichlet(np.ones(len(vertices)))
@@ -282,12 +279,9 @@ def generate_level(
     rng: np.random.Generator, size: str = "M", *, noop_steps: int = EPISODE_STEPS, max_attempts: int = 100
 ) -> Level:
     """A random valid level of size class ``size`` that doing nothing does not solve."""
-    if size not in SIZE_CAPS:
-        raise ValueError(f"size: must be one of {', '.join(map(repr, SIZE_CAPS))}, got {size!r}")
-    if isinstance(max_attempts, bool) or not isinstance(max_attempts, int) or max_attempts < 1:
-        raise ValueError(f"max_attempts: must be an int >= 1, got {max_attempts!r}")
-    if isinstance(noop_steps, bool) or not isinstance(noop_steps, int) or noop_steps < 0:
-        raise ValueError(f"noop_steps: must be an int >= 0, got {noop_steps!r}")
+    check_choice("size", size, tuple(SIZE_CAPS))
+    max_attempts = check_int("max_attempts", max_attempts, minimum=1)
+    noop_steps = check_int("noop_steps", noop_steps, minimum=0)
     zero = np.zeros(NUM_MOTOR_SLOTS + NUM_THRUSTER_SLOTS)
     for _ in range(max_attempts):
         level = _grow(rng, size)
