@@ -11,6 +11,7 @@ from cicrl_bench.xland import constants as C
 from cicrl_bench.xland import engine
 from cicrl_bench.xland.layouts import DOOR_COLORS, LAYOUT_NAMES, get_layout
 from cicrl_bench.xland.ruleset import Ruleset
+from cicrl_bench.xland.semantics import PICKABLE
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
 FWD, TR, TL, PICK, PUT, TOG = range(6)
@@ -185,32 +186,35 @@ DIRECTIONAL_RULES = [C.RULE_TILE_NEAR_UP, C.RULE_TILE_NEAR_RIGHT, C.RULE_TILE_NE
 
 @pytest.mark.parametrize("d", range(4))
 def test_directional_tile_near_rules(d):
-    # rule: B lies in direction d of A. The agent at (4, 3) faces up and puts into (3, 3).
+    # rule: B lies in direction d of A. The agent puts into (3, 3) from (4, 3) facing up, or from
+    # (3, 2) facing right where B or A would sit under it.
     rule = (DIRECTIONAL_RULES[d], *BLUE_SQUARE, *GREEN_PYR, *YELLOW_KEY)
     dy, dx = C.DIRECTIONS[d]
     put_at = (3, 3)
-    # put A with B in direction d of it: B's cell becomes the product, A's cell becomes EMPTY
-    b_cell = (put_at[0] + dy, put_at[1] + dx)
-    state = make_world((4, 3), UP, rules=[rule], objects={b_cell: GREEN_PYR}, pocket=BLUE_SQUARE, size=9)
-    if b_cell == (4, 3):  # B would sit under the agent; move the agent aside
-        state = make_world((3, 2), RIGHT, rules=[rule], objects={b_cell: GREEN_PYR}, pocket=BLUE_SQUARE, size=9)
-    act(state, PUT)
-    assert cell(state, *b_cell) == YELLOW_KEY and cell(state, *put_at) == EMPTY
-    # put B with A in the opposite direction of it (so B is in direction d of A)
-    a_cell = (put_at[0] - dy, put_at[1] - dx)
-    agent, facing = ((4, 3), UP) if a_cell != (4, 3) else ((3, 2), RIGHT)
-    state = make_world(agent, facing, rules=[rule], objects={a_cell: BLUE_SQUARE}, pocket=GREEN_PYR, size=9)
-    act(state, PUT)
-    assert cell(state, *a_cell) == YELLOW_KEY and cell(state, *put_at) == EMPTY
+
+    def put(held, other_cell, other):
+        agent, facing = ((4, 3), UP) if other_cell != (4, 3) else ((3, 2), RIGHT)
+        state = make_world(agent, facing, rules=[rule], objects={other_cell: other}, pocket=held, size=9)
+        act(state, PUT)
+        return state
+
+    # put A with B in direction d of it, then B with A in the opposite direction of it: the other
+    # object becomes the product and the put cell floor, as in XLand-MiniGrid's rules.py
+    for held, other_cell, other in [
+        (BLUE_SQUARE, (put_at[0] + dy, put_at[1] + dx), GREEN_PYR),
+        (GREEN_PYR, (put_at[0] - dy, put_at[1] - dx), BLUE_SQUARE),
+    ]:
+        state = put(held, other_cell, other)
+        assert cell(state, *other_cell) == YELLOW_KEY and cell(state, *put_at) == FLOOR
+        act(state, FWD)  # the floor left behind is walkable
+        assert tuple(state.agent_pos[0]) == put_at
     # B on any other side of A: nothing happens
     for other in range(4):
         if other == d:
             continue
         oy, ox = C.DIRECTIONS[other]
         b_cell = (put_at[0] + oy, put_at[1] + ox)
-        agent, facing = ((4, 3), UP) if b_cell != (4, 3) else ((3, 2), RIGHT)
-        state = make_world(agent, facing, rules=[rule], objects={b_cell: GREEN_PYR}, pocket=BLUE_SQUARE, size=9)
-        act(state, PUT)
+        state = put(BLUE_SQUARE, b_cell, GREEN_PYR)
         assert cell(state, *b_cell) == GREEN_PYR and cell(state, *put_at) == BLUE_SQUARE
 
 
@@ -435,10 +439,13 @@ def test_view_sees_through_walls_and_pads_outside_with_empty():
     assert tuple(view[1, 1]) == (C.WALL, C.GREY) and tuple(view[0, 1]) == RED_BALL
 
 
-@pytest.mark.parametrize("bad", [4, 1, 2, 0, -3, 5.0, True])
-def test_bad_view_size(bad):
-    with pytest.raises(ValueError, match="view_size"):
+@pytest.mark.parametrize(
+    ("bad", "error"), [(4, ValueError), (1, ValueError), (-3, ValueError), (5.0, TypeError), (True, TypeError)]
+)
+def test_bad_view_size(bad, error):
+    with pytest.raises(error, match="view_size must be an odd int >= 3"):
         engine.view_offsets(bad)
+    assert engine.view_offsets(np.int64(3))[0].shape == (4, 3, 3)
 
 
 # --- reset ------------------------------------------------------------------------------------
@@ -469,7 +476,7 @@ def test_reset_places_every_object_and_the_agent_on_distinct_free_cells():
     for seed in range(20):
         state = _reset(layout, [ruleset], [np.random.default_rng(seed)])
         grid = state.grid[0]
-        placed = sorted(map(tuple, grid[np.isin(grid[..., 0], C.PICKABLE)].tolist()))
+        placed = sorted(map(tuple, grid[np.isin(grid[..., 0], PICKABLE)].tolist()))
         assert placed == sorted(ruleset.init_tiles)
         y, x = state.agent_pos[0]
         assert tuple(grid[y, x]) == FLOOR

@@ -11,6 +11,7 @@ from cicrl_bench.xland import constants as C
 from cicrl_bench.xland import planner
 from cicrl_bench.xland.generator import PRESET_BY_DEPTH, PRESETS, sample_ruleset
 from cicrl_bench.xland.ruleset import OBJECT_COLORS, OBJECT_TILES, Ruleset, random_color_permutation
+from cicrl_bench.xland.semantics import pair_code
 
 GOAL_IDS = {1, 3, 4, 7, 8, 9, 10, 11, 12, 13, 14}
 # red ball next to blue key; picking a green square makes a yellow star; pyramid + star -> key
@@ -153,12 +154,35 @@ def test_bad_recolor_perm():
         (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=((3, 0),)), r"init_tiles\[0\]"),
         (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=((3, 1, 1),)), r"init_tiles\[0\]"),
         (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=(), depth=-1), "depth"),
-        (dict(goal=(1, 3.5, 1, 0, 0), rules=(), init_tiles=()), "goal"),
+        (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=((3, 256),)), r"init_tiles\[0\]\[1\] must be an int"),
     ],
 )
 def test_bad_ruleset_fields(kwargs, field):
     with pytest.raises(ValueError, match=field):
         Ruleset(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(goal=(1, 3.5, 1, 0, 0), rules=(), init_tiles=()), r"Ruleset\.goal\[1\] must be an int"),
+        (dict(goal="13100", rules=(), init_tiles=()), r"Ruleset\.goal must be a sequence"),
+        (dict(goal=(1, 3, 1, 0, 0), rules=5, init_tiles=()), r"Ruleset\.rules must be a sequence"),
+        (dict(goal=(1, 3, 1, 0, 0), rules=((1, 3, 1, 0, 0, 4, [2]),), init_tiles=()), r"rules\[0\]\[6\]"),
+        (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=((3, True),)), r"init_tiles\[0\]\[1\]"),
+        (dict(goal=(1, 3, 1, 0, 0), rules=(), init_tiles=(), depth=1.0), "Ruleset.depth must be an int"),
+    ],
+)
+def test_wrongly_typed_ruleset_fields(kwargs, field):
+    with pytest.raises(TypeError, match=field):
+        Ruleset(**kwargs)
+
+
+def test_ruleset_fields_take_numpy_ints():
+    as_numpy = Ruleset(
+        goal=np.array(HAND.goal, dtype=np.uint8), rules=HAND.rules_array, init_tiles=HAND.init_tiles_array
+    )
+    assert as_numpy == HAND and type(as_numpy.goal[1]) is int
 
 
 def test_bad_dict_and_json():
@@ -168,12 +192,20 @@ def test_bad_dict_and_json():
         Ruleset.from_dict({"goal": [1, 3, 1, 0, 0]})
     with pytest.raises(ValueError, match="invalid JSON"):
         Ruleset.from_json("{")
+    with pytest.raises(ValueError, match="invalid JSON"):
+        Ruleset.from_json("[" * 100_000)
+    with pytest.raises(ValueError, match="invalid JSON"):
+        Ruleset.from_json('{"goal": [1, ' + "9" * 5000 + "]}")
+    with pytest.raises(TypeError, match="mapping"):
+        Ruleset.from_json("[1, 2]")
 
 
 def test_bad_sampler_inputs():
-    with pytest.raises(ValueError, match="valid presets"):
+    with pytest.raises(ValueError, match="preset must be one of 'trivial', 'small', 'medium', 'high', got 'huge'"):
         sample_ruleset(np.random.default_rng(0), "huge")
-    with pytest.raises(ValueError, match="rng"):
+    with pytest.raises(TypeError, match="preset must be one of"):
+        sample_ruleset(np.random.default_rng(0), 1)
+    with pytest.raises(TypeError, match=r"rng must be a numpy\.random\.Generator"):
         sample_ruleset(0, "small")
 
 
@@ -215,7 +247,7 @@ def test_recipe_and_exhaustive_search_agree(preset):
     for _ in range(150):
         rs = _candidate(PRESETS[preset], u)
         c = planner._compile(rs)
-        start = tuple(sorted(planner._code(t, col) for t, col in rs.init_tiles))
+        start = tuple(sorted(pair_code(t, col) for t, col in rs.init_tiles))
         recipe = planner._Recipe(c, start, 0).run()
         search = planner._search(c, start, 0, 50_000)
         assert (recipe is None) == (search is None), rs.describe()

@@ -272,9 +272,17 @@ def test_scalar_world_rejects_bad_use():
         world.load(state)
     state = _random_world(np.random.default_rng(0), (C.GOAL_EMPTY, 0, 0, 0, 0), [], walls=True, size=7)
     world.load(state)
-    for bad in (6, -1):
-        with pytest.raises(ValueError, match=f"action {bad}"):
+    for bad in (6, -1, np.int64(6)):
+        with pytest.raises(ValueError, match=f"action must be an int >= 0 and <= 5, got {bad}"):
             world.step(bad)
+    for bad in (1.0, True, "1"):
+        with pytest.raises(TypeError, match="action must be an int"):
+            world.step(bad)
+    direction = world.agent_direction
+    world.step(np.uint8(C.TURN_RIGHT))  # numpy ints are ints
+    assert world.agent_direction == (direction + 1) % 4
+    with pytest.raises(TypeError, match="height must be an int"):
+        ScalarWorld(7.0, 7, 5, 10)
     state.agent_pos[0] = (7, 0)
     with pytest.raises(ValueError, match="agent position"):
         world.load(state)

@@ -64,24 +64,74 @@ def test_training_draws_never_serve_test_rulesets(preset):
     assert all(sample_ruleset(rng, preset, exclude=uids).uid not in uids for _ in range(1000))
 
 
-def test_bad_split_requests(tmp_path, monkeypatch):
-    with pytest.raises(ValueError, match="valid presets"):
-        splits.load_test_split("huge")
-    bad = tmp_path / "xland"
-    bad.mkdir()
-    (bad / "small.json").write_text(json.dumps({"version": "0", "preset": "small", "rulesets": []}))
+@pytest.fixture
+def split_file(tmp_path, monkeypatch):
+    """Where ``load_test_split("small")`` reads from, redirected to an empty folder (cache cleared)."""
+    (tmp_path / "xland").mkdir()
     monkeypatch.setattr(splits, "levels_dir", lambda: tmp_path)
     splits.load_test_split.cache_clear()
-    try:
-        with pytest.raises(ValueError, match=r"small\.json: field 'version'"):
-            splits.load_test_split("small")
-        (bad / "small.json").write_text(
-            json.dumps({"version": splits.SPLIT_VERSION, "preset": "small", "rulesets": [{"goal": [1]}]})
-        )
-        with pytest.raises(ValueError, match=r"small\.json: rulesets\[0\]"):
-            splits.load_test_split("small")
-    finally:
-        splits.load_test_split.cache_clear()
+    yield tmp_path / "xland" / "small.json"
+    splits.load_test_split.cache_clear()
+
+
+def _document(rulesets) -> dict:
+    return {"version": splits.SPLIT_VERSION, "preset": "small", "rulesets": rulesets}
+
+
+def test_bad_split_requests():
+    with pytest.raises(ValueError, match="preset must be one of 'trivial', 'small', 'medium', 'high', got 'huge'"):
+        splits.load_test_split("huge")
+    with pytest.raises(TypeError, match="preset must be one of"):
+        splits.split_path(3)
+
+
+GOOD = {"goal": [1, 3, 1, 0, 0], "rules": [], "init_tiles": [[3, 1]]}
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (json.dumps({"version": "0", "preset": "small", "rulesets": []}), "field 'version' is '0'"),
+        (json.dumps({"version": "1", "preset": "high", "rulesets": [GOOD]}), "field 'preset' is 'high'"),
+        (json.dumps(_document([])), "field 'rulesets' must be a non-empty list"),
+        (json.dumps(_document([{"goal": [1]}])), r"rulesets\[0\]: .*missing field"),
+        (
+            json.dumps(_document([{**GOOD, "goal": [1, 3, 1.5, 0, 0]}])),
+            r"rulesets\[0\]: Ruleset\.goal\[2\] must be an int",
+        ),
+        (
+            json.dumps(_document([GOOD, {**GOOD, "rules": [[1, 3, 1, 0, 0, 4, 2**64]]}])),
+            r"rulesets\[1\]: Ruleset\.rules\[0\]\[6\]",
+        ),
+        (json.dumps(_document([{**GOOD, "depth": 10**4000}])), None),  # a long but legal int is fine
+        (
+            json.dumps(_document([{**GOOD, "init_tiles": "ab"}])),
+            r"rulesets\[0\]: Ruleset\.init_tiles must be a sequence",
+        ),
+        (json.dumps([GOOD]), "expected a JSON object at the top level, got list"),
+        ("[" * 100_000 + "]" * 100_000, r"invalid JSON \(nested too deeply\)"),
+        (
+            json.dumps(_document([{**GOOD, "goal": []}])).replace("[]", "[" * 300 + "]" * 300),
+            r"rulesets\[0\]: Ruleset\.goal\[0\] must be an int",
+        ),
+        ('{"version": ' + "7" * 5000 + "}", r"invalid JSON \(.*digits"),
+        ("{", "invalid JSON"),
+    ],
+)
+def test_malformed_split_files_raise_value_errors_naming_the_file(split_file, content, message):
+    split_file.write_text(content, encoding="utf-8")
+    if message is None:
+        assert splits.load_test_split("small")[0].goal == tuple(GOOD["goal"])
+        return
+    with pytest.raises(ValueError, match=r"small\.json: " + message):
+        splits.load_test_split("small")
+
+
+def test_binary_split_file_raises_a_value_error_naming_the_file(split_file):
+    split_file.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=r"small\.json: not a UTF-8 text file") as caught:
+        splits.load_test_split("small")
+    assert type(caught.value) is ValueError  # not the UnicodeDecodeError subclass
 
 
 def test_levels_dir_missing(monkeypatch, tmp_path):

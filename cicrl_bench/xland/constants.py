@@ -1,11 +1,14 @@
 """Integer encoding of XLand-NS: tiles, colours, actions, directions, goal and rule kinds.
 
-The ids match XLand-MiniGrid's, so a grid cell is ``[tile_id, colour_id]`` (uint8), a goal is five
-uint8 ``[goal_id, a_tile, a_colour, b_tile, b_colour]`` and a rule is seven uint8
-``[rule_id, a_tile, a_colour, b_tile, b_colour, prod_tile, prod_colour]``; one-object goals and
-rules (hold, agent-near, on-tile) leave ``b`` at ``(0, 0)``, and a rule's product is always its last
-pair. The tile-on-position goal keeps its target cell ``(row, col)`` in ``b``; the agent-on-position
-goal keeps it in ``a``.
+Every id matches XLand-MiniGrid's (``core/constants.py``, ``core/rules.py``, ``core/goals.py``).
+A grid cell is ``[tile_id, colour_id]`` (uint8), a goal is five uint8
+``[goal_id, a_tile, a_colour, b_tile, b_colour]`` and a rule is seven uint8
+``[rule_id, a_tile, a_colour, b_tile, b_colour, prod_tile, prod_colour]``. One-object goals and
+rules (hold, agent-near, on-tile) leave ``b`` at ``(0, 0)``; the tile-on-position goal keeps its
+target cell ``(row, col)`` in ``b``, the agent-on-position goal in ``a``. A rule's product is
+always its last pair: here the layout differs from XLand-MiniGrid's, which stores the product of
+a one-object rule right after its object (``[rule_id, a_tile, a_colour, prod_tile, prod_colour,
+0, 0]``). What each kind does is :mod:`cicrl_bench.xland.semantics`.
 """
 
 from __future__ import annotations
@@ -74,13 +77,6 @@ COLOR_NAMES = (
     "pink",
 )
 
-# --- tile classes ----------------------------------------------------------------------------
-# EMPTY is what lies outside the map (and what a directional tile-near rule leaves behind): it
-# is neither walkable nor free to put an object on.
-WALKABLE = (FLOOR, GOAL, DOOR_OPEN)
-PICKABLE = (BALL, SQUARE, PYRAMID, KEY, HEX, STAR)
-FREE_TO_PUT_DOWN = (FLOOR,)
-
 # --- actions ---------------------------------------------------------------------------------
 MOVE_FORWARD = 0
 TURN_RIGHT = 1
@@ -99,6 +95,8 @@ DOWN = 2
 LEFT = 3
 DIRECTIONS = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)], dtype=np.int64)
 DIRECTIONS.setflags(write=False)
+#: ``OPPOSITE[d]``: the direction opposite ``d``.
+OPPOSITE = (DOWN, LEFT, UP, RIGHT)
 
 # --- goal kinds ------------------------------------------------------------------------------
 GOAL_EMPTY = 0
@@ -118,6 +116,8 @@ GOAL_AGENT_NEAR_DOWN = 13
 GOAL_AGENT_NEAR_LEFT = 14
 NUM_GOALS = 15
 GOAL_LEN = 5
+#: Offsets of a goal's ``a`` and ``b`` pairs.
+GOAL_A, GOAL_B = 1, 3
 
 # --- rule kinds ------------------------------------------------------------------------------
 RULE_EMPTY = 0
@@ -134,3 +134,5 @@ RULE_AGENT_NEAR_DOWN = 10
 RULE_AGENT_NEAR_LEFT = 11
 NUM_RULES = 12
 RULE_LEN = 7
+#: Offsets of a rule's ``a``, ``b`` and product pairs.
+RULE_A, RULE_B, RULE_PRODUCT = 1, 3, 5

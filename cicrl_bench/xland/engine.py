@@ -1,34 +1,44 @@
 """The XLand-NS engine: a batch of ``B`` grid worlds stepped together with numpy array operations.
 
-Semantics follow XLand-MiniGrid exactly:
+What actions, rules and goals do is stated once in :mod:`.semantics`; this module compiles those
+specs into per-kind lookup tables and steps every world with them:
 
-* **Actions** (``constants``): forward moves onto a walkable front cell (floor, goal, open door);
-  turns change direction; pick up takes a pickable front object into an empty pocket, leaving
+* **Actions**: forward moves onto a walkable front cell (floor, goal, open door); turns change
+  direction; pick up takes a pickable front object into an empty pocket, leaving
   ``(FLOOR, BLACK)``; put down drops the pocket onto a front ``FLOOR`` cell; toggle opens a closed
   door, closes an open one, and opens a locked door only while holding a key of its colour.
-* Each action has a *changed position*: the agent's cell for moves and turns, the front cell for
-  pick up, put down and toggle.
-* **Rules** are then checked in slot order, each seeing the grid the previous ones left. A rule
-  fires only on the action that can trigger it: hold on pick up; agent-near on forward;
-  directional agent-near on forward or put down; (directional) tile-near on put down, when the
-  tile at the changed position is one of its two objects, even if the put down itself failed.
-  A tile-near rule turns every matching neighbour into its product and leaves ``(FLOOR, BLACK)``
-  at the changed position; a directional tile-near rule leaves ``(EMPTY, EMPTY)`` there (which,
-  as in XLand-MiniGrid, is neither walkable nor free to put on).
-* The **goal** is checked last, after the step counter is incremented: reward on success is
-  ``1 - 0.9 * t / max_steps`` (``t`` = steps taken in the episode, this one included), else 0;
-  an episode is done on success or when ``t == max_steps``.
+* **Rules** are then checked in slot order on the action's changed cell, each seeing the grid the
+  previous ones left, and the **goal** last, after the step counter is incremented: reward on
+  success is ``1 - 0.9 * t / max_steps`` (``t`` = steps taken in the episode, this one included),
+  else 0; an episode is done on success or when ``t >= max_steps``.
 * The **observation** is the ``V x V`` egocentric crop in front of the agent, rotated so that the
   agent sits at the bottom centre facing up. Walls do not occlude (XLand-MiniGrid's default
   transparent view) and cells outside the map read ``(EMPTY, EMPTY)``. The pocket is not shown.
 
+**Fidelity.** On a map walled all round (every layout of :mod:`.layouts`) and with rule and goal
+objects that are object tiles (every :class:`~.ruleset.Ruleset`), a step gives exactly what
+XLand-MiniGrid 0.9.3 gives from the same state: grid, agent, pocket, reward, done and view. What
+differs elsewhere:
+
+* where the agent's front cell or a neighbour of the changed cell lies beyond the map edge (only
+  on maps without a border wall), this engine clamps the front cell to the map, reads an off-map
+  neighbour as ``(EMPTY, EMPTY)`` and writes it at its clamped cell; XLand-MiniGrid follows JAX's
+  out-of-bounds indexing rules instead, which this engine does not reproduce;
+* a tile-on-position goal whose cell lies off the map never holds here; XLand-MiniGrid reads the
+  clamped cell (on a walled map a wall, which no ruleset names as an object);
+* stepping on past ``max_steps`` without a reset keeps ``done`` true here, while XLand-MiniGrid
+  truncates at ``t == max_steps`` only (the environments of this package reset at ``done``);
+* layouts and placement are drawn from numpy generators, not JAX keys: the same distributions,
+  not the same samples.
+
 All randomness enters as arrays (:func:`draw_episode` draws them from one environment's own
 ``np.random.Generator``), so a batch of ``B`` worlds and ``B`` separate single worlds consume
 randomness identically and produce identical trajectories. :func:`step` mutates the state in
-place; rule and goal dispatch tables are precomputed in :func:`reset` so a step only gathers,
-compares and scatters. Internally a ``(tile, colour)`` pair is handled as one uint16 code read
-through a view of the uint8 arrays (so ``state.grid`` must stay C-contiguous), cells as flat
-indices into the batch, and only the worlds whose action can change something are visited.
+place; rule and goal dispatch tables are gathered in :func:`reset` so a step only gathers,
+compares and scatters. Internally a ``(tile, colour)`` pair is its :func:`.semantics.pair_code`,
+read through a :data:`.semantics.PAIR_DTYPE` view of the uint8 arrays (so ``state.grid`` must stay
+C-contiguous), cells are flat indices into the batch, and only the worlds whose action can change
+something are visited.
 """
 
 from __future__ import annotations
@@ -39,102 +49,66 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .._checks import is_int, show
+from . import semantics as S
 from .constants import (
-    BLACK,
     DIRECTIONS,
     DOOR_CLOSED,
     DOOR_LOCKED,
     DOOR_OPEN,
     EMPTY,
-    FLOOR,
-    FREE_TO_PUT_DOWN,
+    GOAL_A,
+    GOAL_B,
     GOAL_LEN,
     KEY,
     MOVE_FORWARD,
     NUM_ACTIONS,
-    NUM_GOALS,
-    NUM_RULES,
     NUM_TILES,
     PICK_UP,
-    PICKABLE,
     PUT_DOWN,
+    RULE_A,
+    RULE_B,
     RULE_LEN,
+    RULE_PRODUCT,
     TOGGLE,
     TURN_LEFT,
     TURN_RIGHT,
-    WALKABLE,
 )
 from .layouts import Layout
 
-_WALKABLE = np.isin(np.arange(256), WALKABLE)
-_PICKABLE = np.isin(np.arange(256), PICKABLE)
-_CAN_PUT = np.isin(np.arange(256), FREE_TO_PUT_DOWN)
 _DY = DIRECTIONS[:, 0]
 _DX = DIRECTIONS[:, 1]
-_ALL_DIRS = (True, True, True, True)
-_NO_DIRS = (False, False, False, False)
-_FLOOR_TILE = (FLOOR, BLACK)
-_EMPTY_TILE = (EMPTY, EMPTY)
 
-# Rule categories: how a rule kind is evaluated.
-_R_NONE, _R_HOLD, _R_AGENT, _R_TILE = 0, 1, 2, 3
-# Goal categories.
-_G_NONE, _G_HOLD, _G_ON_TILE, _G_AGENT, _G_TILE, _G_TILE_POS, _G_AGENT_POS = range(7)
+# --- the fast form of the semantics: per-kind lookup tables, gathered by kind in reset() -------
+_R_HOLD, _R_AGENT, _R_TILE = int(S.RuleCategory.HOLD), int(S.RuleCategory.AGENT_NEAR), int(S.RuleCategory.TILE_NEAR)
+_G = S.GoalCategory
+_G_HOLD, _G_ON_TILE, _G_AGENT, _G_TILE = int(_G.HOLD), int(_G.ON_TILE), int(_G.AGENT_NEAR), int(_G.TILE_NEAR)
+_G_TILE_POS, _G_AGENT_POS = int(_G.TILE_ON_POSITION), int(_G.AGENT_ON_POSITION)
 
 
-def _one_dir(d: int) -> tuple[bool, ...]:
-    return tuple(i == d for i in range(4))
+def _flags(members: tuple[int, ...], size: int) -> list[bool]:
+    return [i in members for i in range(size)]
 
 
-def _actions(*acts: int) -> tuple[bool, ...]:
-    return tuple(a in acts for a in range(NUM_ACTIONS))
+def _kind_tables(specs: Sequence[S.RuleSpec] | Sequence[S.GoalSpec]) -> tuple[np.ndarray, ...]:
+    """``(category (K,) int64, triggers (K, NUM_ACTIONS), dirs_a (K, 4), dirs_b (K, 4))`` of ``K`` kinds."""
+    tables = (
+        np.array([int(s.category) for s in specs], dtype=np.int64),
+        np.array([_flags(s.triggers, NUM_ACTIONS) for s in specs]),
+        np.array([_flags(s.dirs_a, 4) for s in specs]),
+        np.array([_flags(s.dirs_b, 4) for s in specs]),
+    )
+    for table in tables:
+        table.setflags(write=False)
+    return tables
 
 
-def _rule_row(kind: int) -> tuple:
-    """(category, trigger actions, dirs checked for A-side, dirs for B-side, leftover tile)."""
-    if kind == 0:
-        return _R_NONE, _actions(), _NO_DIRS, _NO_DIRS, _EMPTY_TILE
-    if kind == 1:
-        return _R_HOLD, _actions(PICK_UP), _NO_DIRS, _NO_DIRS, _EMPTY_TILE
-    if kind == 2:
-        return _R_AGENT, _actions(MOVE_FORWARD), _ALL_DIRS, _NO_DIRS, _EMPTY_TILE
-    if kind == 3:
-        return _R_TILE, _actions(PUT_DOWN), _ALL_DIRS, _ALL_DIRS, _FLOOR_TILE
-    if 4 <= kind <= 7:  # tile B lies in direction d of tile A
-        d = kind - 4
-        return _R_TILE, _actions(PUT_DOWN), _one_dir(d), _one_dir((d + 2) % 4), _EMPTY_TILE
-    d = kind - 8  # 8..11: the tile lies in direction d of the agent
-    return _R_AGENT, _actions(MOVE_FORWARD, PUT_DOWN), _one_dir(d), _NO_DIRS, _EMPTY_TILE
-
-
-def _goal_row(kind: int) -> tuple:
-    """(category, trigger actions, dirs for A-side, dirs for B-side)."""
-    every = _actions(*range(NUM_ACTIONS))
-    table = {
-        0: (_G_NONE, _actions(), _NO_DIRS, _NO_DIRS),
-        1: (_G_HOLD, _actions(PICK_UP), _NO_DIRS, _NO_DIRS),
-        2: (_G_ON_TILE, _actions(MOVE_FORWARD), _NO_DIRS, _NO_DIRS),
-        3: (_G_AGENT, _actions(MOVE_FORWARD), _ALL_DIRS, _NO_DIRS),
-        4: (_G_TILE, _actions(PUT_DOWN), _ALL_DIRS, _ALL_DIRS),
-        5: (_G_TILE_POS, every, _NO_DIRS, _NO_DIRS),
-        6: (_G_AGENT_POS, every, _NO_DIRS, _NO_DIRS),
-    }
-    if kind in table:
-        return table[kind]
-    if kind <= 10:
-        d = kind - 7
-        return _G_TILE, _actions(PUT_DOWN), _one_dir(d), _one_dir((d + 2) % 4)
-    d = kind - 11
-    return _G_AGENT, _actions(MOVE_FORWARD, PUT_DOWN), _one_dir(d), _NO_DIRS
-
-
-def _lookup(rows: list[tuple]) -> tuple[np.ndarray, ...]:
-    return tuple(np.array([row[i] for row in rows]) for i in range(len(rows[0])))
-
-
-_RULE_CAT, _RULE_TRIG, _RULE_DIRS_A, _RULE_DIRS_B, _RULE_LEFT = _lookup([_rule_row(k) for k in range(NUM_RULES)])
-_RULE_LEFT = _RULE_LEFT.astype(np.uint8)
-_GOAL_CAT, _GOAL_TRIG, _GOAL_DIRS_A, _GOAL_DIRS_B = _lookup([_goal_row(k) for k in range(NUM_GOALS)])
+_RULE_CAT, _RULE_TRIG, _RULE_DIRS_A, _RULE_DIRS_B = _kind_tables(S.RULES)
+# what a firing rule leaves at the changed cell (only tile-near rules leave anything)
+_RULE_LEFT = np.array([s.leftover or S.OFF_MAP for s in S.RULES], dtype=np.uint8)
+_RULE_LEFT.setflags(write=False)
+_GOAL_CAT, _GOAL_TRIG, _GOAL_DIRS_A, _GOAL_DIRS_B = _kind_tables(S.GOALS)
+_NUM_RULES, _NUM_GOALS = len(S.RULES), len(S.GOALS)
 
 
 def view_offsets(view_size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -143,10 +117,11 @@ def view_offsets(view_size: int) -> tuple[np.ndarray, np.ndarray]:
     Row ``V-1`` is the agent's row and column ``V//2`` its column; row ``i`` lies ``V-1-i`` cells
     ahead and column ``j`` lies ``j - V//2`` cells to the agent's right.
     """
-    if isinstance(view_size, bool) or not isinstance(view_size, (int, np.integer)):
-        raise ValueError(f"view_size must be an odd int >= 3, got {view_size!r}")
+    if not is_int(view_size):
+        raise TypeError(f"view_size must be an odd int >= 3, got {show(view_size)}")
     if view_size < 3 or view_size % 2 == 0:
-        raise ValueError(f"view_size must be an odd int >= 3, got {view_size!r}")
+        raise ValueError(f"view_size must be an odd int >= 3, got {show(view_size)}")
+    view_size = int(view_size)
     ahead = (view_size - 1 - np.arange(view_size))[:, None]
     right = (np.arange(view_size) - view_size // 2)[None, :]
     dy = np.empty((4, view_size, view_size), dtype=np.int64)
@@ -247,10 +222,10 @@ def _tables(goal: np.ndarray, rules: np.ndarray) -> dict[str, np.ndarray]:
         raise ValueError(f"goals must have shape (B, {GOAL_LEN}), got {goal.shape}")
     if rules.ndim != 3 or rules.shape[2] != RULE_LEN:
         raise ValueError(f"rules must have shape (B, R, {RULE_LEN}), got {rules.shape}")
-    if (goal[:, 0] >= NUM_GOALS).any():
-        raise ValueError(f"unknown goal id {int(goal[:, 0].max())} (valid: 0..{NUM_GOALS - 1})")
-    if (rules[..., 0] >= NUM_RULES).any():
-        raise ValueError(f"unknown rule id {int(rules[..., 0].max())} (valid: 0..{NUM_RULES - 1})")
+    if (goal[:, 0] >= _NUM_GOALS).any():
+        raise ValueError(f"unknown goal id {int(goal[:, 0].max())} (valid: 0..{_NUM_GOALS - 1})")
+    if (rules[..., 0] >= _NUM_RULES).any():
+        raise ValueError(f"unknown rule id {int(rules[..., 0].max())} (valid: 0..{_NUM_RULES - 1})")
     rk, gk = rules[..., 0], goal[:, 0]
     return {
         "rule_cat": _RULE_CAT[rk],
@@ -297,7 +272,7 @@ def reset(
         raise ValueError(f"tile_counts must be {n_env} counts in 0..{tiles.shape[1]}, got {counts}")
     if (tiles[..., 0] >= NUM_TILES).any():
         raise ValueError(f"unknown tile id {int(tiles[..., 0].max())} in init tiles (valid: 0..{NUM_TILES - 1})")
-    free = _CAN_PUT[grid[..., 0]].reshape(n_env, -1)
+    free = _FREE_TILE[grid[..., 0]].reshape(n_env, -1)
     n_free = free.sum(axis=1)
     if (n_free < counts + 1).any():
         bad = int(np.flatnonzero(n_free < counts + 1)[0])
@@ -365,16 +340,18 @@ def step(state: XLandState, actions: np.ndarray, max_steps: int) -> tuple[np.nda
 
 
 # --- implementation ----------------------------------------------------------------------------
-# A cell's ``(tile, colour)`` pair is read as one little-endian uint16 code ``tile | colour << 8``
-# through a view of the uint8 arrays, so that comparing and copying objects are single operations
-# and every table lookup by object is one gather.
-_CODE = np.dtype("<u2")
-_FLOOR_CODE = FLOOR | BLACK << 8
+# A cell's ``(tile, colour)`` pair is read as its pair code through a ``PAIR_DTYPE`` view of the
+# uint8 arrays, so that comparing and copying objects are single operations and every table
+# lookup by object is one gather.
+_CODE = S.PAIR_DTYPE
+_FLOOR_CODE = S.pair_code(*S.FLOOR_PAIR)
 _ALL_CODES = np.arange(1 << 16)
-_WALKABLE_CODE = _WALKABLE[_ALL_CODES & 0xFF]
-_PICKABLE_CODE = _PICKABLE[_ALL_CODES & 0xFF]
-_CAN_PUT_CODE = _CAN_PUT[_ALL_CODES & 0xFF]
-_AT_FRONT = np.array(_actions(PICK_UP, PUT_DOWN, TOGGLE))
+_FREE_TILE = np.array(S.tile_flags(S.FREE_TO_PUT_DOWN))  # by tile id
+# tile classes by pair code
+_WALKABLE_CODE = np.array(S.tile_flags(S.WALKABLE))[S.tile_of(_ALL_CODES)]
+_PICKABLE_CODE = np.array(S.tile_flags(S.PICKABLE))[S.tile_of(_ALL_CODES)]
+_CAN_PUT_CODE = _FREE_TILE[S.tile_of(_ALL_CODES)]
+_AT_FRONT = np.array(_flags(S.ACTS_ON_FRONT, NUM_ACTIONS))
 # new direction for ``action * 4 + direction``
 _TURNED = np.array(
     [
@@ -387,13 +364,13 @@ _TURNED = np.array(
 def _toggled_codes() -> np.ndarray:
     """Each object code after a toggle without the matching key (locked doors stay locked)."""
     codes = _ALL_CODES.astype(np.uint16)
-    kind = codes & 0xFF
-    colour = codes & 0xFF00
-    return np.where(kind == DOOR_CLOSED, colour | DOOR_OPEN, np.where(kind == DOOR_OPEN, colour | DOOR_CLOSED, codes))
+    tile = S.tile_of(codes)
+    opened, closed = S.with_tile(codes, DOOR_OPEN), S.with_tile(codes, DOOR_CLOSED)
+    return np.where(tile == DOOR_CLOSED, opened, np.where(tile == DOOR_OPEN, closed, codes))
 
 
 _TOGGLED = _toggled_codes()
-for _table in (_WALKABLE_CODE, _PICKABLE_CODE, _CAN_PUT_CODE, _AT_FRONT, _TURNED, _TOGGLED):
+for _table in (_FREE_TILE, _WALKABLE_CODE, _PICKABLE_CODE, _CAN_PUT_CODE, _AT_FRONT, _TURNED, _TOGGLED):
     _table.setflags(write=False)
 
 
@@ -538,9 +515,8 @@ def _apply_action(state: XLandState, world: _World, actions: np.ndarray) -> None
     if len(envs):
         door = front_code[envs]
         new = _TOGGLED[door]
-        colour = door & 0xFF00
-        unlock = ((door & 0xFF) == DOOR_LOCKED) & (pocket[envs] == (colour | KEY))
-        new[unlock] = colour[unlock] | DOOR_OPEN
+        unlock = (S.tile_of(door) == DOOR_LOCKED) & (pocket[envs] == S.with_tile(door, KEY))
+        new[unlock] = S.with_tile(door[unlock], DOOR_OPEN)
         codes[front_at[envs]] = new
     world.pos = pos
     world.changed = np.where(_AT_FRONT[actions], front, pos)
@@ -566,7 +542,7 @@ def _apply_rules(state: XLandState, world: _World, actions: np.ndarray) -> None:
     while len(pairs):
         envs = pairs // n_slots
         rule = rules[pairs]
-        a, b, product = _pair_codes(rule, 1), _pair_codes(rule, 3), _pair_codes(rule, 5)
+        a, b, product = _pair_codes(rule, RULE_A), _pair_codes(rule, RULE_B), _pair_codes(rule, RULE_PRODUCT)
         cat = cats[pairs]
         fired = np.zeros(len(pairs), dtype=bool)
         hold = _which(cat == _R_HOLD)
@@ -608,8 +584,8 @@ def _check_goal(state: XLandState, world: _World, actions: np.ndarray) -> np.nda
         return success
     codes = world.codes
     cat, goal = state.goal_cat[envs], state.goal[envs]
-    goal_a, goal_b = _pair_codes(goal, 1), _pair_codes(goal, 3)
-    present = np.bincount(cat, minlength=_G_AGENT_POS + 1)
+    goal_a, goal_b = _pair_codes(goal, GOAL_A), _pair_codes(goal, GOAL_B)
+    present = np.bincount(cat, minlength=len(S.GoalCategory))
     if present[_G_HOLD]:
         m = _which(cat == _G_HOLD)
         success[envs[m]] = world.pocket[envs[m]] == goal_a[m]
@@ -625,12 +601,12 @@ def _check_goal(state: XLandState, world: _World, actions: np.ndarray) -> np.nda
     if present[_G_TILE_POS]:
         m = _which(cat == _G_TILE_POS)
         height, width = state.grid.shape[1:3]
-        py, px = goal[m, 3].astype(np.int64), goal[m, 4].astype(np.int64)
+        py, px = goal[m, GOAL_B].astype(np.int64), goal[m, GOAL_B + 1].astype(np.int64)
         inside = (py < height) & (px < width)
         cell = codes[world.base[envs[m]] + np.minimum(py, height - 1) * width + np.minimum(px, width - 1)]
         success[envs[m]] = inside & (cell == goal_a[m])
     if present[_G_AGENT_POS]:
         m = _which(cat == _G_AGENT_POS)
         e = envs[m]
-        success[e] = (state.agent_pos[e, 0] == goal[m, 1]) & (state.agent_pos[e, 1] == goal[m, 2])
+        success[e] = (state.agent_pos[e, 0] == goal[m, GOAL_A]) & (state.agent_pos[e, 1] == goal[m, GOAL_A + 1])
     return success

@@ -14,13 +14,16 @@ their products are never chain objects). Every returned ruleset is proved solvab
 
 from __future__ import annotations
 
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from itertools import product
 from types import MappingProxyType
 
 import numpy as np
 
+from .._checks import check_choice, show
 from . import constants as C
+from . import semantics as S
 from .planner import plan
 from .ruleset import OBJECT_COLORS, Ruleset
 
@@ -56,7 +59,7 @@ _PICKABLE_KINDS = (C.BALL, C.SQUARE, C.PYRAMID, C.KEY, C.STAR, C.HEX)
 _HOLD = tuple(product(_PICKABLE_KINDS, OBJECT_COLORS))
 _NEAR_LHS = tuple(product((*_PICKABLE_KINDS, C.GOAL), OBJECT_COLORS))
 _NEAR_RHS = _HOLD
-_PROD = (*_HOLD, (C.FLOOR, C.BLACK))
+_PROD = (*_HOLD, S.FLOOR_PAIR)
 
 # kinds in the order they are drawn (uniformly): hold, agent-near (any, up, down, left, right),
 # tile-near (any, up, down, left, right)
@@ -86,7 +89,6 @@ _RULE_KINDS = (
     C.RULE_TILE_NEAR_LEFT,
     C.RULE_TILE_NEAR_RIGHT,
 )
-_FIRST_TWO_OBJECT = 6  # index of the first tile-near kind in both tuples
 
 
 class _Uniform:
@@ -106,7 +108,7 @@ class _Uniform:
     def index(self, n: int) -> int:
         return int(self() * n)
 
-    def choice(self, items: tuple, exclude: set = frozenset()) -> tuple[int, int]:
+    def choice(self, items: tuple, exclude: AbstractSet[tuple[int, int]] = frozenset()) -> tuple[int, int]:
         """A uniform element of ``items`` not in ``exclude`` (by rejection)."""
         while True:
             x = items[int(self() * len(items))]
@@ -115,12 +117,12 @@ class _Uniform:
 
 
 def _sample_goal(u: _Uniform) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:
-    k = u.index(len(_GOAL_KINDS))
-    gid = _GOAL_KINDS[k]
-    if k == 0:
+    gid = _GOAL_KINDS[u.index(len(_GOAL_KINDS))]
+    spec = S.GOALS[gid]
+    if spec.category is S.GoalCategory.HOLD:
         a = u.choice(_HOLD)
         return (gid, *a, 0, 0), (a,)
-    if k < _FIRST_TWO_OBJECT:
+    if spec.operands[1] is S.Operand.NONE:
         a = u.choice(_NEAR_LHS)
         return (gid, *a, 0, 0), (a,)
     a, b = u.choice(_NEAR_LHS), u.choice(_NEAR_RHS)
@@ -128,9 +130,8 @@ def _sample_goal(u: _Uniform) -> tuple[tuple[int, ...], tuple[tuple[int, int], .
 
 
 def _sample_rule(u: _Uniform, prod: tuple[int, int], used: set) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:
-    k = u.index(len(_RULE_KINDS))
-    rid = _RULE_KINDS[k]
-    if k < _FIRST_TWO_OBJECT:
+    rid = _RULE_KINDS[u.index(len(_RULE_KINDS))]
+    if S.RULES[rid].operands[1] is S.Operand.NONE:
         a = u.choice(_HOLD, used)
         return (rid, *a, 0, 0, *prod), (a,)
     a, b = u.choice(_NEAR_LHS, used), u.choice(_NEAR_RHS, used)
@@ -171,11 +172,8 @@ def _candidate(cfg: PresetConfig, u: _Uniform) -> Ruleset:
 
 
 def preset_config(preset: str) -> PresetConfig:
-    """The :class:`PresetConfig` of ``preset``; unknown names raise ``ValueError``."""
-    try:
-        return PRESETS[preset]
-    except (KeyError, TypeError):
-        raise ValueError(f"unknown XLand preset {preset!r}; valid presets are {sorted(PRESETS)}") from None
+    """The :class:`PresetConfig` of ``preset``; ``ValueError`` for an unknown name, ``TypeError`` for a non-string."""
+    return PRESETS[check_choice("preset", preset, PRESETS)]
 
 
 def sample_ruleset(
@@ -188,7 +186,7 @@ def sample_ruleset(
     """
     cfg = preset_config(preset)
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"sample_ruleset: rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise TypeError(f"rng must be a numpy.random.Generator, got {show(rng)}")
     u = _Uniform(rng)
     for _ in range(MAX_ATTEMPTS):
         rs = _candidate(cfg, u)

@@ -21,15 +21,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import constants as C
+from . import semantics as S
 from .planner import PICK, PUT, TOUCH, AbstractState, Step, plan, variants
-from .ruleset import OBJECT_TILES
 
-_DY = (-1, 0, 1, 0)
-_DX = (0, 1, 0, -1)
-_OBJECT = np.zeros(C.NUM_TILES, dtype=bool)
-_OBJECT[list(OBJECT_TILES)] = True
-_WALKABLE = np.zeros(C.NUM_TILES, dtype=bool)
-_WALKABLE[list(C.WALKABLE)] = True
+_DY = tuple(int(d) for d in C.DIRECTIONS[:, 0])
+_DX = tuple(int(d) for d in C.DIRECTIONS[:, 1])
+_Pose = tuple[int, int, int]  # (row, col, direction)
+_Goals = dict[_Pose, int | None]  # pose -> the action completing a step there (None: being there)
+# tile classes by tile id
+_OBJECT = np.array(S.tile_flags(S.OBJECT_TILES))
+_WALKABLE = np.array(S.tile_flags(S.WALKABLE))
+_FREE = np.array(S.tile_flags(S.FREE_TO_PUT_DOWN))
 #: What the oracle does when it has no plan (no way to the goal from here): turn in place.
 IDLE_ACTION = C.TURN_LEFT
 
@@ -50,7 +52,7 @@ class _Map:
         self.h, self.w = grid.shape[:2]
         self.obj = _OBJECT[grid[..., 0]]
         self.walk = _WALKABLE[grid[..., 0]]
-        self.free = grid[..., 0] == C.FLOOR
+        self.free = _FREE[grid[..., 0]]
         # doors a toggle opens: closed ones, and locked ones of the colour of a held key
         self.opens = grid[..., 0] == C.DOOR_CLOSED
         if pocket[0] == C.KEY:
@@ -78,7 +80,7 @@ class _Map:
         return all(self.is_free(y + _DY[d], x + _DX[d]) for d in range(4))
 
 
-def _navigate(m: _Map, start: tuple[int, int, int], goals: dict, strict: bool) -> list[int] | None:
+def _navigate(m: _Map, start: _Pose, goals: _Goals, strict: bool) -> list[int] | None:
     """Shortest action list from pose ``start`` to a transition in ``goals``.
 
     ``goals`` maps a pose to the action that completes the step there (``None``: being in the
@@ -104,7 +106,10 @@ def _navigate(m: _Map, start: tuple[int, int, int], goals: dict, strict: bool) -
         if final is not None and final != -1:
             return path_to(pose, (final,))
         y, x, d = pose
-        nexts = [((y, x, (d + 1) % 4), (C.TURN_RIGHT,)), ((y, x, (d + 3) % 4), (C.TURN_LEFT,))]
+        nexts: list[tuple[_Pose, tuple[int, ...]]] = [
+            ((y, x, (d + 1) % 4), (C.TURN_RIGHT,)),
+            ((y, x, (d + 3) % 4), (C.TURN_LEFT,)),
+        ]
         ny, nx = y + _DY[d], x + _DX[d]
         if m.inside(ny, nx) and not (strict and m.objects_near(ny, nx)):
             if m.walk[ny, nx]:
@@ -120,11 +125,11 @@ def _navigate(m: _Map, start: tuple[int, int, int], goals: dict, strict: bool) -
     return None
 
 
-def _touch_goals(m: _Map, step: Step, strict: bool) -> dict:
+def _touch_goals(m: _Map, step: Step, strict: bool) -> _Goals:
     """Poses from which one forward action ends on the approach cell with the target beside it."""
     e = step.direction
-    goals = {}
-    for ty, tx in m.cells_of(step.target):
+    goals: _Goals = {}
+    for ty, tx in m.cells_of(step.target) if step.target else ():
         ay, ax = ty - _DY[e], tx - _DX[e]
         if not m.is_free(ay, ax) or (strict and m.objects_near(ay, ax, ignore=((ty, tx),))):
             continue
@@ -138,16 +143,17 @@ def _touch_goals(m: _Map, step: Step, strict: bool) -> dict:
     return goals
 
 
-def _put_goals(m: _Map, step: Step, strict: bool) -> dict:
+def _put_goals(m: _Map, step: Step, strict: bool) -> _Goals:
     """Poses (agent cell, facing) from which putting down realises the step."""
-    f = step.direction
-    goals = {}
+    f, o = step.direction, step.offset
+    goals: _Goals = {}
+    anchors: list[tuple[tuple[int, int], tuple[int, int] | None]]  # (put cell, the object beside it)
     if step.kind == PUT:
-        candidates = [(y, x) for y in range(m.h) for x in range(m.w) if m.free[y, x]]
-        anchors = [(p, None) for p in candidates]
-    else:
-        o = step.offset
+        anchors = [((y, x), None) for y in range(m.h) for x in range(m.w) if m.free[y, x]]
+    elif o is not None and step.target is not None:
         anchors = [((ty - _DY[o], tx - _DX[o]), (ty, tx)) for ty, tx in m.cells_of(step.target)]
+    else:
+        return goals
     for (py, px), target in anchors:
         ay, ax = py - _DY[f], px - _DX[f]
         if not (m.is_free(py, px) and m.is_free(ay, ax)):
@@ -214,14 +220,14 @@ class XLandOracle:
                 return IDLE_ACTION
         step = self._steps[self._index]
         m = _Map(grid, world.pocket)
-        for option in variants(self._ruleset, state, step):
+        for option in variants(ruleset, state, step):
             queue, tail = _actions_for(m, world, option)
             if queue:
                 break
         if not queue:
             # the layout does not fit the step (e.g. its object is against a wall): move that
             # object into the open first, then re-plan
-            if step.target is None or step.target[0] not in C.PICKABLE:
+            if step.target is None or step.target[0] not in S.PICKABLE:
                 return IDLE_ACTION
             self._relocate = step.target
             return self._detour(grid, world, state)

@@ -8,8 +8,9 @@ around every object**, so the agent can always reach a cell next to any object f
 and can put the held object on a free cell whose only neighbours are the ones the step names.
 Walking is assumed to touch nothing on the way (the oracle routes around objects).
 
-Each :class:`Step` is one agent interaction, simulated with the engine's rule semantics (rules
-in ruleset order, each seeing the grid the previous one left, then the goal check):
+Each :class:`Step` is one agent interaction, simulated with the rule and goal semantics of
+:mod:`cicrl_bench.xland.semantics` (rules in ruleset order, each seeing the grid the previous one
+left, then the goal check):
 
 * ``touch``: move forward onto a cell whose only neighbouring object is ``target``, lying in
   direction ``direction`` from the agent. Fires the forward-move rules (agent-near, agent-near
@@ -39,14 +40,20 @@ from collections.abc import Sequence
 from functools import lru_cache
 from typing import NamedTuple
 
+from .._checks import check_int
 from . import constants as C
+from . import semantics as S
 from .ruleset import Ruleset
 
 TOUCH, PICK, PUT, PUT_NEXT = "touch", "pick", "put", "put_next"
 
-_OPP = (2, 3, 0, 1)
-_PICKABLE = frozenset(C.PICKABLE)
-_FLOOR_CODE = C.FLOOR * 16 + C.BLACK
+_OPP = C.OPPOSITE
+_ALL = S.ALL_DIRECTIONS
+_R, _G = S.RuleCategory, S.GoalCategory
+# pair codes of the objects that can lie on the floor / be picked up (floor and empty cells are neither)
+_OBJECT_CODES = frozenset(S.pair_code(t, c) for t in S.OBJECT_TILES for c in range(C.NUM_COLORS))
+_PICKABLE_CODES = frozenset(S.pair_code(t, c) for t in S.PICKABLE for c in range(C.NUM_COLORS))
+_is_object = _OBJECT_CODES.__contains__
 #: Default node budget of the breadth-first fallback search.
 SEARCH_BUDGET = 4000
 
@@ -76,121 +83,133 @@ class Step(NamedTuple):
     done: bool
 
 
-def _code(tile: int, colour: int) -> int:
-    return tile * 16 + colour
+class _Producer(NamedTuple):
+    """A rule as a way to make its product: by holding / touching / combining ``inputs``."""
+
+    category: S.RuleCategory
+    dirs_a: tuple[int, ...]
+    dirs_b: tuple[int, ...]
+    inputs: tuple[int, ...]
 
 
-def _pair(code: int) -> tuple[int, int]:
-    return (code >> 4, code & 15)
+def _abstract(floor: tuple[int, ...], pocket: int) -> AbstractState:
+    return AbstractState(tuple(sorted(map(S.pair_of, floor))), S.pair_of(pocket) if pocket else None)
 
 
-def _is_object(code: int) -> bool:
-    return (code >> 4) > C.FLOOR  # EMPTY and FLOOR cells hold no object
+def _unmodelled(what: str, spec: S.RuleSpec | S.GoalSpec) -> ValueError:
+    actions = ", ".join(C.ACTION_NAMES[a] for a in spec.triggers)
+    return ValueError(f"planner: {what} kind {spec.name!r} ({spec.category.name} on {actions}) is not modelled")
 
 
 class _Compiled:
-    """A ruleset's rules split by the action that fires them, as int codes, in ruleset order."""
+    """A ruleset compiled from :mod:`.semantics` for the planner's interactions, as pair codes.
 
-    __slots__ = ("dirs", "ga", "gb", "gdir", "gkind", "hold", "near", "producers", "put", "relevant")
+    The planner models hold rules on pick up, agent-near rules on forward moves and put downs, and
+    tile-near rules on put downs (every rule kind of :data:`.semantics.RULES`); compiling a kind
+    triggered otherwise raises ``ValueError``. Each list keeps ruleset order.
+    """
+
+    __slots__ = ("dirs", "forward", "ga", "gb", "goal", "hold", "producers", "put", "relevant")
 
     def __init__(self, rs: Ruleset):
-        self.near: list[tuple[int, int, int]] = []  # (dir or -1, a, prod): forward-move rules
-        self.hold: list[tuple[int, int]] = []  # (a, prod): pick-up rules
-        self.put: list[tuple[int, int, int, int, int]] = []  # (kind, dir, a, b, prod): put-down rules
-        self.producers: dict[int, list[tuple[int, ...]]] = {}
-        dirs = set()
+        self.forward: list[tuple[tuple[int, ...], int, int]] = []  # (dirs, a, prod): on a forward move
+        self.hold: list[tuple[int, int]] = []  # (a, prod): on a pick up
+        # (category, dirs_a, dirs_b, a, b, prod, leftover): on a put down
+        self.put: list[tuple[S.RuleCategory, tuple[int, ...], tuple[int, ...], int, int, int, int]] = []
+        self.producers: dict[int, list[_Producer]] = {}
+        dirs: set[int] = set()
         for r in rs.rules:
-            rid, a, b, p = r[0], _code(r[1], r[2]), _code(r[3], r[4]), _code(r[5], r[6])
-            if rid == C.RULE_AGENT_HOLD:
+            spec = S.rule_spec(r[0])
+            a, b, p = (S.pair_code(r[i], r[i + 1]) for i in (C.RULE_A, C.RULE_B, C.RULE_PRODUCT))
+            triggers = set(spec.triggers)
+            inputs: tuple[int, ...]
+            if spec.category is _R.HOLD and triggers == {C.PICK_UP}:
                 self.hold.append((a, p))
-                entry = ("hold", a)
-            elif rid == C.RULE_AGENT_NEAR:
-                self.near.append((-1, a, p))
-                entry = ("near", -1, a)
-            elif rid >= C.RULE_AGENT_NEAR_UP:
-                d = rid - C.RULE_AGENT_NEAR_UP
-                self.near.append((d, a, p))
-                self.put.append((2, d, a, 0, p))
-                dirs.add(d)
-                entry = ("near", d, a)
-            elif rid == C.RULE_TILE_NEAR:
-                self.put.append((0, -1, a, b, p))
-                entry = ("tile", -1, a, b)
+                inputs = (a,)
+            elif spec.category is _R.AGENT_NEAR and triggers and triggers <= {C.MOVE_FORWARD, C.PUT_DOWN}:
+                if C.MOVE_FORWARD in triggers:
+                    self.forward.append((spec.dirs_a, a, p))
+                if C.PUT_DOWN in triggers:
+                    self.put.append((spec.category, spec.dirs_a, (), a, 0, p, 0))
+                if spec.dirs_a != _ALL:
+                    dirs.update(spec.dirs_a)
+                inputs = (a,)
+            elif spec.category is _R.TILE_NEAR and triggers == {C.PUT_DOWN} and spec.leftover is not None:
+                self.put.append((spec.category, spec.dirs_a, spec.dirs_b, a, b, p, S.pair_code(*spec.leftover)))
+                inputs = (a, b)
             else:
-                d = rid - C.RULE_TILE_NEAR_UP
-                self.put.append((1, d, a, b, p))
-                entry = ("tile", d, a, b)
-            self.producers.setdefault(p, []).append(entry)
+                raise _unmodelled("rule", spec)
+            self.producers.setdefault(p, []).append(_Producer(spec.category, spec.dirs_a, spec.dirs_b, inputs))
         g = rs.goal
-        gid = g[0]
-        self.ga, self.gb, self.gdir = _code(g[1], g[2]), _code(g[3], g[4]), -1
-        if gid in (C.GOAL_AGENT_ON_TILE, C.GOAL_TILE_ON_POSITION, C.GOAL_AGENT_ON_POSITION):
-            raise ValueError(f"planner: goal id {gid} depends on the layout and cannot be planned abstractly")
-        if gid == C.GOAL_EMPTY:
-            self.gkind = ""
-        elif gid == C.GOAL_AGENT_HOLD:
-            self.gkind = "hold"
-        elif gid == C.GOAL_AGENT_NEAR:
-            self.gkind = "near"
-        elif gid >= C.GOAL_AGENT_NEAR_UP:
-            self.gkind, self.gdir = "near", gid - C.GOAL_AGENT_NEAR_UP
-        elif gid == C.GOAL_TILE_NEAR:
-            self.gkind = "tile"
-        else:
-            self.gkind, self.gdir = "tile", gid - C.GOAL_TILE_NEAR_UP
-        if self.gkind == "near" and self.gdir >= 0:
-            dirs.add(self.gdir)
+        self.goal = goal = S.goal_spec(g[0])
+        if goal.depends_on_layout:
+            raise ValueError(f"planner: goal id {g[0]} depends on the layout and cannot be planned abstractly")
+        self.ga, self.gb = S.pair_code(g[C.GOAL_A], g[C.GOAL_A + 1]), S.pair_code(g[C.GOAL_B], g[C.GOAL_B + 1])
+        modelled = {
+            _G.NONE: (set(),),
+            _G.HOLD: ({C.PICK_UP},),
+            _G.AGENT_NEAR: ({C.MOVE_FORWARD}, {C.PUT_DOWN}, {C.MOVE_FORWARD, C.PUT_DOWN}),
+            _G.TILE_NEAR: ({C.PUT_DOWN},),
+        }
+        if set(goal.triggers) not in modelled[goal.category]:
+            raise _unmodelled("goal", goal)
+        if goal.category is _G.AGENT_NEAR and goal.dirs_a != _ALL:
+            dirs.update(goal.dirs_a)
         # directions worth trying: those some directional agent-near rule/goal names, plus one other
-        spare = [d for d in range(4) if d not in dirs]
+        spare = [d for d in _ALL if d not in dirs]
         self.dirs = tuple(sorted(dirs)) + tuple(spare[:1])
         # objects that can contribute to the goal (backward closure through the producers)
-        relevant = {self.ga, self.gb} if self.gkind == "tile" else ({self.ga} if self.gkind else set())
+        goal_objects = {_G.NONE: (), _G.HOLD: (self.ga,), _G.AGENT_NEAR: (self.ga,)}
+        relevant = set(goal_objects.get(goal.category, (self.ga, self.gb)))
         frontier = list(relevant)
         while frontier:
             x = frontier.pop()
-            for entry in self.producers.get(x, ()):
-                for y in entry[-2:] if entry[0] == "tile" else entry[-1:]:
+            for producer in self.producers.get(x, ()):
+                for y in producer.inputs:
                     if y not in relevant:
                         relevant.add(y)
                         frontier.append(y)
         self.relevant = frozenset(relevant)
 
+    def sides(self, dirs: tuple[int, ...]) -> tuple[int, ...]:
+        """The directions worth trying for a check in ``dirs``: all of :attr:`dirs` if it is undirected."""
+        return self.dirs if dirs == _ALL else dirs
+
     # --- one interaction, on one local configuration --------------------------------------
     def touch(self, cell: int, e: int) -> tuple[int, bool]:
-        for d, a, p in self.near:
-            if cell == a and (d < 0 or d == e):
+        """Walk up to ``cell``, which then lies in direction ``e`` of the agent."""
+        for dirs, a, p in self.forward:
+            if cell == a and e in dirs:
                 cell = p
-        done = self.gkind == "near" and cell == self.ga and (self.gdir < 0 or self.gdir == e)
+        goal = self.goal
+        done = (
+            goal.category is _G.AGENT_NEAR and C.MOVE_FORWARD in goal.triggers and cell == self.ga and e in goal.dirs_a
+        )
         return cell, done
 
     def pickup(self, held: int) -> tuple[int, bool]:
         for a, p in self.hold:
             if held == a:
                 held = p
-        return held, self.gkind == "hold" and held == self.ga
+        return held, self.goal.category is _G.HOLD and held == self.ga
 
     def putdown(self, t: int, f: int, u: int, d: int) -> tuple[int, int, bool]:
-        """Put ``t`` facing ``f``; ``u`` (0: none) lies in direction ``d`` of the put cell."""
+        """Put ``t`` facing ``f``; ``u`` (0: none) lies in direction ``d`` of the put cell.
+
+        The agent's only neighbouring object is then the put one, in direction ``f``."""
         cell = t
-        for kind, rd, a, b, p in self.put:
-            if kind == 2:
-                if rd == f and cell == a:
+        for category, dirs_a, dirs_b, a, b, p, left in self.put:
+            if category is _R.AGENT_NEAR:
+                if cell == a and f in dirs_a:
                     cell = p
-            elif u:
-                if kind == 0:
-                    if (cell == a and u == b) or (cell == b and u == a):
-                        u, cell = p, _FLOOR_CODE
-                elif (cell == b and u == a and d == _OPP[rd]) or (cell == a and u == b and d == rd):
-                    u, cell = p, 0
-        gk = self.gkind
-        if gk == "near":
-            done = self.gdir == f and cell == self.ga
-        elif gk == "tile" and u:
+            elif u and ((cell == a and u == b and d in dirs_a) or (cell == b and u == a and d in dirs_b)):
+                u, cell = p, left
+        goal = self.goal
+        if goal.category is _G.AGENT_NEAR:
+            done = C.PUT_DOWN in goal.triggers and cell == self.ga and f in goal.dirs_a
+        elif goal.category is _G.TILE_NEAR and u:
             ga, gb = self.ga, self.gb
-            if self.gdir < 0:
-                done = (cell == ga and u == gb) or (cell == gb and u == ga)
-            else:
-                done = (cell == gb and u == ga and d == _OPP[self.gdir]) or (cell == ga and u == gb and d == self.gdir)
+            done = (cell == ga and u == gb and d in goal.dirs_a) or (cell == gb and u == ga and d in goal.dirs_b)
         else:
             done = False
         return cell, u, done
@@ -223,7 +242,7 @@ def _apply(c: _Compiled, floor: tuple[int, ...], pocket: int, step: _Internal):
         rest = _remove(floor, target)
         if done or kind == TOUCH:
             return _add(rest, cell), pocket, done
-        if (cell >> 4) not in _PICKABLE:
+        if cell not in _PICKABLE_CODES:
             return None
         held, done = c.pickup(cell)
         return rest, held, done
@@ -249,7 +268,8 @@ class _Recipe:
     recursively, simulating every step (so interference from other rules is caught)."""
 
     def __init__(self, c: _Compiled, floor: tuple[int, ...], pocket: int):
-        self.c, self.floor, self.pocket, self.steps = c, floor, pocket, []
+        self.c, self.floor, self.pocket = c, floor, pocket
+        self.steps: list[_Internal] = []
 
     def snapshot(self):
         return self.floor, self.pocket, len(self.steps)
@@ -280,9 +300,9 @@ class _Recipe:
         if not self.pocket:
             return True
         held = self.pocket
-        if self.first(((PUT, 0, f, None) for f in range(4)), lambda fl, p: fl.count(held) > self.floor.count(held)):
+        if self.first(((PUT, 0, f, None) for f in _ALL), lambda fl, p: fl.count(held) > self.floor.count(held)):
             return True
-        return self.first(((PUT, 0, f, None) for f in range(4)), lambda fl, p: True)
+        return self.first(((PUT, 0, f, None) for f in _ALL), lambda fl, p: True)
 
     def make_floor(self, x: int, reserved: dict[int, int], stack: frozenset[int]) -> bool:
         if self.available(x, reserved):
@@ -290,9 +310,9 @@ class _Recipe:
         if x in stack:
             return False
         stack = stack | {x}
-        for entry in self.c.producers.get(x, ()):
+        for producer in self.c.producers.get(x, ()):
             snap = self.snapshot()
-            if self.by_rule(entry, x, reserved, stack):
+            if self.by_rule(producer, x, reserved, stack):
                 return True
             self.restore(snap)
         return False
@@ -315,61 +335,60 @@ class _Recipe:
             self.restore(snap)
         return False
 
-    def by_rule(self, entry: tuple, x: int, reserved: dict[int, int], stack: frozenset[int]) -> bool:
-        kind = entry[0]
-        if kind == "hold":
-            y = entry[1]
+    def by_rule(self, producer: _Producer, x: int, reserved: dict[int, int], stack: frozenset[int]) -> bool:
+        if producer.category is _R.HOLD:
+            (y,) = producer.inputs
             if not (self.make_floor(y, reserved, stack) and self.empty_hand()):
                 return False
             if not self.first(((PICK, y, e, None) for e in self.c.dirs), lambda fl, p: p == x):
                 return False
             n = self.floor.count(x)
-            return self.first(((PUT, 0, f, None) for f in range(4)), lambda fl, p: fl.count(x) > n)
-        if kind == "near":
-            d, y = entry[1], entry[2]
+            return self.first(((PUT, 0, f, None) for f in _ALL), lambda fl, p: fl.count(x) > n)
+        if producer.category is _R.AGENT_NEAR:
+            (y,) = producer.inputs
             if not self.make_floor(y, reserved, stack):
                 return False
             n = self.floor.count(x)
-            sides = self.c.dirs if d < 0 else (d,)
+            sides = self.c.sides(producer.dirs_a)
             return self.first(((TOUCH, y, e, None) for e in sides), lambda fl, p: fl.count(x) > n)
-        _, d, a, b = entry
+        a, b = producer.inputs
         n = self.floor.count(x)
-        return self.combine(a, b, d, reserved, stack, lambda fl, p: fl.count(x) > n)
+        return self.combine(a, b, producer.dirs_a, producer.dirs_b, reserved, stack, lambda fl, p: fl.count(x) > n)
 
-    def combine(self, a: int, b: int, d: int, reserved, stack, accept) -> bool:
-        """Put ``a`` next to ``b`` or ``b`` next to ``a`` (``b`` in direction ``d`` of ``a`` if
-        ``d >= 0``) so that ``accept`` holds afterwards."""
+    def combine(self, a: int, b: int, dirs_a, dirs_b, reserved, stack, accept) -> bool:
+        """Put ``a`` next to ``b`` (``b`` in one of ``dirs_a`` of it) or ``b`` next to ``a`` (``a`` in
+        one of ``dirs_b`` of it) so that ``accept`` holds afterwards."""
         orders = [(b, a), (a, b)] if a != b else [(a, a)]
         for held, other in orders:
-            if (held >> 4) not in _PICKABLE:
+            if held not in _PICKABLE_CODES:
                 continue
             snap = self.snapshot()
-            offsets = range(4) if d < 0 else (_OPP[d],) if held == b else (d,)
+            offsets = dirs_b if held == b else dirs_a
             more = dict(reserved)
             more[other] = more.get(other, 0) + 1
             if (
                 self.make_floor(other, reserved, stack)
                 and self.make_held(held, more, stack)
                 and self.available(other, reserved)
-                and self.first(((PUT_NEXT, other, f, o) for o in offsets for f in range(4) if f != _OPP[o]), accept)
+                and self.first(((PUT_NEXT, other, f, o) for o in offsets for f in _ALL if f != _OPP[o]), accept)
             ):
                 return True
             self.restore(snap)
         return False
 
     def run(self) -> list[_Internal] | None:
-        c = self.c
+        c, goal = self.c, self.c.goal
         try:
-            if c.gkind == "hold":
+            if goal.category is _G.HOLD:
                 if self.pocket == c.ga:
                     self.empty_hand()
                 self.make_held(c.ga, {}, frozenset())
-            elif c.gkind == "near":
+            elif goal.category is _G.AGENT_NEAR:
                 if self.make_floor(c.ga, {}, frozenset()):
-                    sides = c.dirs if c.gdir < 0 else (c.gdir,)
+                    sides = c.sides(goal.dirs_a)
                     self.first(((TOUCH, c.ga, e, None) for e in sides), lambda fl, p: False)
-            elif c.gkind == "tile":
-                self.combine(c.ga, c.gb, c.gdir, {}, frozenset(), lambda fl, p: False)
+            elif goal.category is _G.TILE_NEAR:
+                self.combine(c.ga, c.gb, goal.dirs_a, goal.dirs_b, {}, frozenset(), lambda fl, p: False)
         except _Reached:
             return self.steps
         return None
@@ -377,18 +396,18 @@ class _Recipe:
 
 def _successors(c: _Compiled, floor: tuple[int, ...], pocket: int):
     rel = c.relevant
-    targets = sorted({x for x in floor if x in rel})
+    targets = sorted({x for x in floor if x in rel}, key=S.pair_of)  # by (tile, colour)
     if not pocket:
         for x in targets:
             for e in c.dirs:
                 yield (TOUCH, x, e, None)
                 yield (PICK, x, e, None)
         return
-    for f in range(4):
+    for f in _ALL:
         yield (PUT, 0, f, None)
     for x in targets:
-        for o in range(4):
-            for f in range(4):
+        for o in _ALL:
+            for f in _ALL:
                 if f != _OPP[o]:
                     yield (PUT_NEXT, x, f, o)
 
@@ -406,9 +425,11 @@ def _search(c: _Compiled, floor: tuple[int, ...], pocket: int, budget: int) -> l
             nxt = (out[0], out[1])
             if out[2]:
                 steps = [step]
-                while parent[node] is not None:
-                    node, prev = parent[node]
+                link = parent[node]
+                while link is not None:
+                    node, prev = link
                     steps.append(prev)
+                    link = parent[node]
                 return steps[::-1]
             if nxt not in parent:
                 parent[nxt] = (node, step)
@@ -428,9 +449,10 @@ def _to_steps(c: _Compiled, floor: tuple[int, ...], pocket: int, internal: list[
         if out is None:  # every internal step was simulated when it was chosen
             raise AssertionError(f"planner: step {step} does not replay")
         floor, pocket, done = out
-        after = AbstractState(tuple(_pair(x) for x in floor), _pair(pocket) if pocket else None)
         kind, target, direction, offset = step
-        steps.append(Step(kind, _pair(target) if target else None, direction, offset, after, done))
+        steps.append(
+            Step(kind, S.pair_of(target) if target else None, direction, offset, _abstract(floor, pocket), done)
+        )
     if not steps or not steps[-1].done:
         raise AssertionError("planner: plan does not end at the goal")
     return steps
@@ -449,11 +471,12 @@ def plan(
     agent can re-plan from the state it is in. ``budget`` bounds the fallback search (states).
     Goals that depend on the layout raise ``ValueError``.
     """
+    budget = check_int("budget", budget, minimum=1)
     c = _compile(ruleset)
     tiles = ruleset.init_tiles if floor is None else floor
-    start = tuple(sorted(_code(int(t), int(col)) for t, col in tiles))
-    held = 0 if pocket is None else _code(int(pocket[0]), int(pocket[1]))
-    if not c.gkind:
+    start = tuple(sorted(S.pair_code(int(t), int(col)) for t, col in tiles))
+    held = 0 if pocket is None else S.pair_code(int(pocket[0]), int(pocket[1]))
+    if c.goal.category is _G.NONE:
         return None
     internal = _Recipe(c, start, held).run()
     if internal is None:
@@ -473,19 +496,18 @@ def variants(ruleset: Ruleset, before: AbstractState, step: Step) -> list[Step]:
     ``before`` to the same outcome (``after`` and ``done``): freedom an agent may use to fit the
     step into a concrete layout. ``step`` itself comes first."""
     c = _compile(ruleset)
-    floor = tuple(sorted(_code(t, col) for t, col in before.floor))
-    held = _code(*before.pocket) if before.pocket else 0
-    target = _code(*step.target) if step.target else 0
-    offsets = range(4) if step.kind == PUT_NEXT else (None,)
+    floor = tuple(sorted(S.pair_code(t, col) for t, col in before.floor))
+    held = S.pair_code(*before.pocket) if before.pocket else 0
+    target = S.pair_code(*step.target) if step.target else 0
+    offsets: Sequence[int | None] = _ALL if step.kind == PUT_NEXT else (None,)
     out = [step]
     for o in offsets:
-        for d in range(4):
+        for d in _ALL:
             if (d, o) == (step.direction, step.offset):
                 continue
             res = _apply(c, floor, held, (step.kind, target, d, o))
             if res is None:
                 continue
-            after = AbstractState(tuple(_pair(x) for x in res[0]), _pair(res[1]) if res[1] else None)
-            if after == step.after and res[2] == step.done:
+            if _abstract(res[0], res[1]) == step.after and res[2] == step.done:
                 out.append(step._replace(direction=d, offset=o))
     return out

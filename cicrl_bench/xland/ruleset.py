@@ -19,74 +19,55 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from .._checks import check_int, show
 from . import constants as C
+from . import semantics as S
+from .semantics import OBJECT_TILES
 
-#: Tiles that may be placed as objects (the generator's object kinds).
-OBJECT_TILES = (C.BALL, C.SQUARE, C.PYRAMID, C.GOAL, C.KEY, C.HEX, C.STAR)
 #: Object colours the generator draws from (and that :func:`random_color_permutation` shuffles).
 OBJECT_COLORS = (C.RED, C.GREEN, C.BLUE, C.PURPLE, C.YELLOW, C.GREY, C.WHITE, C.BROWN, C.PINK, C.ORANGE)
 
-_ONE_OBJECT_GOALS = frozenset(
-    (
-        C.GOAL_AGENT_HOLD,
-        C.GOAL_AGENT_ON_TILE,
-        C.GOAL_AGENT_NEAR,
-        C.GOAL_AGENT_NEAR_UP,
-        C.GOAL_AGENT_NEAR_RIGHT,
-        C.GOAL_AGENT_NEAR_DOWN,
-        C.GOAL_AGENT_NEAR_LEFT,
-    )
-)
-_TWO_OBJECT_GOALS = frozenset(
-    (C.GOAL_TILE_NEAR, C.GOAL_TILE_NEAR_UP, C.GOAL_TILE_NEAR_RIGHT, C.GOAL_TILE_NEAR_DOWN, C.GOAL_TILE_NEAR_LEFT)
-)
-_ONE_OBJECT_RULES = frozenset(
-    (
-        C.RULE_AGENT_HOLD,
-        C.RULE_AGENT_NEAR,
-        C.RULE_AGENT_NEAR_UP,
-        C.RULE_AGENT_NEAR_RIGHT,
-        C.RULE_AGENT_NEAR_DOWN,
-        C.RULE_AGENT_NEAR_LEFT,
-    )
-)
 _FIELDS = ("goal", "rules", "init_tiles", "depth")
-
+_NO_PAIR = (0, 0)
 _SIDE_PHRASE = ("directly above", "directly to the right of", "directly below", "directly to the left of")
 
 
 def _int_tuple(value: Any, name: str, length: int | None) -> tuple[int, ...]:
-    try:
-        items = tuple(value)
-    except TypeError:
-        raise ValueError(f"Ruleset.{name} must be a sequence of ints, got {value!r}") from None
-    out = []
-    for v in items:
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"Ruleset.{name} must hold ints, got {v!r} in {items!r}")
-        if not 0 <= int(v) <= 255:
-            raise ValueError(f"Ruleset.{name} values must be in [0, 255], got {int(v)} in {items!r}")
-        out.append(int(v))
+    """``value`` as a tuple of ints in ``0..255`` (a uint8 table row)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise TypeError(f"{name} must be a sequence of ints, got {show(value)}")
+    out = tuple(check_int(f"{name}[{i}]", v, minimum=0, maximum=255) for i, v in enumerate(value))
     if length is not None and len(out) != length:
-        raise ValueError(f"Ruleset.{name} must have length {length}, got {len(out)}: {tuple(out)!r}")
-    return tuple(out)
+        raise ValueError(f"{name} must have {length} values, got {len(out)}: {show(out)}")
+    return out
 
 
-def _check_object(tile: int, colour: int, name: str, *, product: bool = False) -> None:
-    if product and (tile, colour) == (C.FLOOR, C.BLACK):
+def _check_object(pair: tuple[int, ...], name: str, *, product: bool = False) -> None:
+    tile, colour = pair
+    if product and pair == S.FLOOR_PAIR:
         return
     if tile not in OBJECT_TILES:
         allowed = "an object tile or (FLOOR, BLACK)" if product else "an object tile"
-        raise ValueError(f"Ruleset.{name} tile must be {allowed} {OBJECT_TILES}, got tile {tile}")
+        raise ValueError(f"{name} tile must be {allowed} {OBJECT_TILES}, got tile {tile}")
     if not 0 < colour < C.NUM_COLORS:
-        raise ValueError(f"Ruleset.{name} colour must be in [1, {C.NUM_COLORS - 1}], got {colour}")
+        raise ValueError(f"{name} colour must be in [1, {C.NUM_COLORS - 1}], got {colour}")
+
+
+def _check_operands(row: tuple[int, ...], operands: tuple[S.Operand, S.Operand], name: str, kind: str) -> None:
+    """Check the ``a`` and ``b`` pairs (at 1:3 and 3:5) of a goal or rule ``row`` against its spec."""
+    for operand, first in zip(operands, (1, 3)):
+        pair, where = row[first : first + 2], f"{name}[{first}:{first + 2}]"
+        if operand is S.Operand.OBJECT:
+            _check_object(pair, where)
+        elif operand is S.Operand.NONE and pair != _NO_PAIR:
+            raise ValueError(f"{where} must be (0, 0) for {kind}, got {pair!r}")
 
 
 def _name(tile: int, colour: int) -> str:
@@ -98,7 +79,9 @@ class Ruleset:
     """One XLand-NS task: ``goal`` (5 ints), ``rules`` (7 ints each, possibly none) and
     ``init_tiles`` (``(tile, colour)`` pairs); ``depth`` is the generator's chain depth (metadata:
     it takes no part in equality or :attr:`uid`). Sequences and numpy ints are normalised to
-    tuples of Python ints; invalid content raises ``ValueError`` naming the field.
+    tuples of Python ints. A field of the wrong type raises ``TypeError``, a wrong value (an id,
+    object or length that :mod:`.semantics` does not allow) ``ValueError``; both name the field.
+    Copies and pickles carry the fields only (the cached arrays are rebuilt, read-only).
     """
 
     goal: tuple[int, ...]
@@ -107,57 +90,42 @@ class Ruleset:
     depth: int = field(default=0, compare=False)
 
     def __post_init__(self) -> None:
-        goal = _int_tuple(self.goal, "goal", C.GOAL_LEN)
+        goal = _int_tuple(self.goal, "Ruleset.goal", C.GOAL_LEN)
         gid = goal[0]
-        if gid >= C.NUM_GOALS:
-            raise ValueError(f"Ruleset.goal id must be in [0, {C.NUM_GOALS - 1}], got {gid}")
+        if gid >= len(S.GOALS):
+            raise ValueError(f"Ruleset.goal id must be in [0, {len(S.GOALS) - 1}], got {gid}")
         if gid == C.GOAL_EMPTY and any(goal):
             raise ValueError(f"Ruleset.goal: the empty goal must be all zeros, got {goal!r}")
-        if gid in _ONE_OBJECT_GOALS or gid in _TWO_OBJECT_GOALS or gid == C.GOAL_TILE_ON_POSITION:
-            _check_object(goal[1], goal[2], "goal[1:3]")
-        if gid in _TWO_OBJECT_GOALS:
-            _check_object(goal[3], goal[4], "goal[3:5]")
-        elif gid in _ONE_OBJECT_GOALS and goal[3:] != (0, 0):
-            raise ValueError(f"Ruleset.goal[3:5] must be (0, 0) for goal id {gid}, got {goal[3:]!r}")
-        if gid == C.GOAL_AGENT_ON_POSITION and goal[3:5] != (0, 0):
-            raise ValueError(f"Ruleset.goal[3:5] must be (0, 0) for goal id {gid}, got {goal[3:5]!r}")
+        _check_operands(goal, S.GOALS[gid].operands, "Ruleset.goal", f"goal id {gid}")
 
-        try:
-            raw_rules = tuple(self.rules)
-        except TypeError:
-            raise ValueError(f"Ruleset.rules must be a sequence of rules, got {self.rules!r}") from None
+        if isinstance(self.rules, (str, bytes)) or not isinstance(self.rules, Iterable):
+            raise TypeError(f"Ruleset.rules must be a sequence of rules, got {show(self.rules)}")
         rules = []
-        for i, raw in enumerate(raw_rules):
-            rule = _int_tuple(raw, f"rules[{i}]", C.RULE_LEN)
+        for i, raw in enumerate(self.rules):
+            name = f"Ruleset.rules[{i}]"
+            rule = _int_tuple(raw, name, C.RULE_LEN)
             rid = rule[0]
-            if not 0 < rid < C.NUM_RULES:
-                raise ValueError(f"Ruleset.rules[{i}] id must be in [1, {C.NUM_RULES - 1}] (no empty rules), got {rid}")
-            _check_object(rule[1], rule[2], f"rules[{i}][1:3]")
-            if rid in _ONE_OBJECT_RULES:
-                if rule[3:5] != (0, 0):
-                    raise ValueError(f"Ruleset.rules[{i}][3:5] must be (0, 0) for rule id {rid}, got {rule[3:5]!r}")
-            else:
-                _check_object(rule[3], rule[4], f"rules[{i}][3:5]")
-            _check_object(rule[5], rule[6], f"rules[{i}][5:7]", product=True)
+            if not 0 < rid < len(S.RULES):
+                raise ValueError(f"{name} id must be in [1, {len(S.RULES) - 1}] (no empty rules), got {rid}")
+            _check_operands(rule, S.RULES[rid].operands, name, f"rule id {rid}")
+            _check_object(rule[C.RULE_PRODUCT :], f"{name}[5:7]", product=True)
             rules.append(rule)
 
-        try:
-            raw_tiles = tuple(self.init_tiles)
-        except TypeError:
-            raise ValueError(f"Ruleset.init_tiles must be a sequence of pairs, got {self.init_tiles!r}") from None
+        if isinstance(self.init_tiles, (str, bytes)) or not isinstance(self.init_tiles, Iterable):
+            raise TypeError(f"Ruleset.init_tiles must be a sequence of pairs, got {show(self.init_tiles)}")
         tiles = []
-        for i, raw in enumerate(raw_tiles):
-            pair = _int_tuple(raw, f"init_tiles[{i}]", 2)
-            _check_object(pair[0], pair[1], f"init_tiles[{i}]")
+        for i, raw in enumerate(self.init_tiles):
+            pair = _int_tuple(raw, f"Ruleset.init_tiles[{i}]", 2)
+            _check_object(pair, f"Ruleset.init_tiles[{i}]")
             tiles.append(pair)
-
-        if isinstance(self.depth, bool) or not isinstance(self.depth, (int, np.integer)) or self.depth < 0:
-            raise ValueError(f"Ruleset.depth must be a non-negative int, got {self.depth!r}")
 
         object.__setattr__(self, "goal", goal)
         object.__setattr__(self, "rules", tuple(rules))
         object.__setattr__(self, "init_tiles", tuple(tiles))
-        object.__setattr__(self, "depth", int(self.depth))
+        object.__setattr__(self, "depth", check_int("Ruleset.depth", self.depth, minimum=0))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {name: self.__dict__[name] for name in _FIELDS}
 
     # --- arrays ---------------------------------------------------------------------------
     @cached_property
@@ -198,9 +166,10 @@ class Ruleset:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Ruleset:
-        """Build from :meth:`to_dict` output; missing or unknown keys raise ``ValueError``."""
+        """Build from :meth:`to_dict` output; missing or unknown keys raise ``ValueError``, bad
+        fields as the constructor does."""
         if not isinstance(data, Mapping):
-            raise ValueError(f"Ruleset.from_dict expects a mapping, got {type(data).__name__}")
+            raise TypeError(f"Ruleset.from_dict data must be a mapping, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_FIELDS))
         if unknown:
             raise ValueError(f"Ruleset.from_dict: unknown field(s) {unknown}; valid fields are {list(_FIELDS)}")
@@ -215,11 +184,12 @@ class Ruleset:
 
     @classmethod
     def from_json(cls, text: str) -> Ruleset:
-        """Inverse of :meth:`to_json`."""
+        """Inverse of :meth:`to_json`; text that is not JSON within Python's limits (nesting
+        depth, integer digits) raises ``ValueError``."""
         try:
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"Ruleset.from_json: invalid JSON ({exc})") from None
+        except (ValueError, RecursionError) as exc:  # JSONDecodeError, too many digits; deep nesting
+            raise ValueError(f"Ruleset.from_json: invalid JSON ({show(str(exc))})") from None
         return cls.from_dict(data)
 
     # --- transformations ------------------------------------------------------------------
@@ -238,43 +208,18 @@ class Ruleset:
         def obj(tile: int, colour: int) -> tuple[int, int]:
             return (tile, p[colour]) if tile in OBJECT_TILES else (tile, colour)
 
-        g = self.goal
-        if g[0] == C.GOAL_AGENT_ON_POSITION:
-            goal = g
-        elif g[0] == C.GOAL_TILE_ON_POSITION:
-            goal = (g[0], *obj(g[1], g[2]), *g[3:])
-        else:
-            goal = (g[0], *obj(g[1], g[2]), *obj(g[3], g[4]))
+        goal = list(self.goal)
+        for operand, first in zip(S.GOALS[goal[0]].operands, (C.GOAL_A, C.GOAL_B)):
+            if operand is S.Operand.OBJECT:
+                goal[first : first + 2] = obj(goal[first], goal[first + 1])
         rules = tuple((r[0], *obj(r[1], r[2]), *obj(r[3], r[4]), *obj(r[5], r[6])) for r in self.rules)
         tiles = tuple(obj(t, c) for t, c in self.init_tiles)
-        return Ruleset(goal=goal, rules=rules, init_tiles=tiles, depth=self.depth)
+        return Ruleset(goal=tuple(goal), rules=rules, init_tiles=tiles, depth=self.depth)
 
     # --- text -----------------------------------------------------------------------------
     def describe(self) -> str:
         """Readable English: the goal, then every rule, then the objects placed."""
-        g = self.goal
-        gid = g[0]
-        a = _name(g[1], g[2]) if g[1] and gid != C.GOAL_AGENT_ON_POSITION else ""
-        b = _name(g[3], g[4]) if g[3] and gid != C.GOAL_TILE_ON_POSITION else ""
-        if gid == C.GOAL_EMPTY:
-            goal = "none (it can never be achieved)"
-        elif gid == C.GOAL_AGENT_HOLD:
-            goal = f"pick up the {a}"
-        elif gid == C.GOAL_AGENT_ON_TILE:
-            goal = f"step onto the {a}"
-        elif gid == C.GOAL_AGENT_NEAR:
-            goal = f"go next to the {a}"
-        elif gid == C.GOAL_TILE_NEAR:
-            goal = f"put the {a} next to the {b}"
-        elif gid == C.GOAL_TILE_ON_POSITION:
-            goal = f"put the {a} on cell (row {g[3]}, col {g[4]})"
-        elif gid == C.GOAL_AGENT_ON_POSITION:
-            goal = f"go to cell (row {g[1]}, col {g[2]})"
-        elif gid <= C.GOAL_TILE_NEAR_LEFT:
-            goal = f"put the {b} {_SIDE_PHRASE[gid - C.GOAL_TILE_NEAR_UP]} the {a}"
-        else:
-            goal = f"stand so that the {a} is {_SIDE_PHRASE[gid - C.GOAL_AGENT_NEAR_UP]} you"
-        parts = [f"Goal: {goal}."]
+        parts = [f"Goal: {_describe_goal(self.goal)}."]
         if self.rules:
             parts.append("Rules: " + "; ".join(_describe_rule(r) for r in self.rules) + ".")
         else:
@@ -288,21 +233,48 @@ def _an(name: str) -> str:
     return ("an " if name[0] in "aeiou" else "a ") + name
 
 
+def _sides(dirs: tuple[int, ...]) -> str:
+    """``"directly above"`` etc. for the directions ``dirs`` of a near check (not all four)."""
+    return " or ".join(_SIDE_PHRASE[d] for d in dirs)
+
+
+def _describe_goal(g: tuple[int, ...]) -> str:
+    spec = S.GOALS[g[0]]
+    category, everywhere = spec.category, spec.dirs_a == S.ALL_DIRECTIONS
+    a = _name(g[1], g[2]) if spec.operands[0] is S.Operand.OBJECT else ""
+    b = _name(g[3], g[4]) if spec.operands[1] is S.Operand.OBJECT else ""
+    if category is S.GoalCategory.HOLD:
+        return f"pick up the {a}"
+    if category is S.GoalCategory.ON_TILE:
+        return f"step onto the {a}"
+    if category is S.GoalCategory.AGENT_NEAR:
+        return f"go next to the {a}" if everywhere else f"stand so that the {a} is {_sides(spec.dirs_a)} you"
+    if category is S.GoalCategory.TILE_NEAR:
+        return f"put the {a} next to the {b}" if everywhere else f"put the {b} {_sides(spec.dirs_a)} the {a}"
+    if category is S.GoalCategory.TILE_ON_POSITION:
+        return f"put the {a} on cell (row {g[3]}, col {g[4]})"
+    if category is S.GoalCategory.AGENT_ON_POSITION:
+        return f"go to cell (row {g[1]}, col {g[2]})"
+    return "none (it can never be achieved)"
+
+
 def _describe_rule(r: tuple[int, ...]) -> str:
-    rid, a = r[0], _an(_name(r[1], r[2]))
-    vanish = (r[5], r[6]) == (C.FLOOR, C.BLACK)
-    if rid in _ONE_OBJECT_RULES:
-        result = "makes it vanish" if vanish else f"turns it into {_an(_name(r[5], r[6]))}"
-        if rid == C.RULE_AGENT_HOLD:
+    spec = S.RULES[r[0]]
+    a, everywhere = _an(_name(r[1], r[2])), spec.dirs_a == S.ALL_DIRECTIONS
+    product = r[C.RULE_PRODUCT :]
+    vanish = product == S.FLOOR_PAIR
+    if spec.category is not S.RuleCategory.TILE_NEAR:
+        result = "makes it vanish" if vanish else f"turns it into {_an(_name(*product))}"
+        if spec.category is S.RuleCategory.HOLD:
             return f"picking up {a} {result}"
-        if rid == C.RULE_AGENT_NEAR:
+        if everywhere:
             return f"going next to {a} {result}"
-        return f"standing so that {a} is {_SIDE_PHRASE[rid - C.RULE_AGENT_NEAR_UP]} you {result}"
+        return f"standing so that {a} is {_sides(spec.dirs_a)} you {result}"
     b = _an(_name(r[3], r[4]))
-    result = "makes them vanish" if vanish else f"turns them into {_an(_name(r[5], r[6]))}"
-    if rid == C.RULE_TILE_NEAR:
+    result = "makes them vanish" if vanish else f"turns them into {_an(_name(*product))}"
+    if everywhere:
         return f"putting {a} next to {b} {result}"
-    return f"putting {b} {_SIDE_PHRASE[rid - C.RULE_TILE_NEAR_UP]} {a} {result}"
+    return f"putting {b} {_sides(spec.dirs_a)} {a} {result}"
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

@@ -16,60 +16,52 @@ map reads ``(EMPTY, EMPTY)`` (the padding) and is written at its clamped cell.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
+from .._checks import check_int
 from . import constants as C
+from . import semantics as S
 from .engine import XLandState, view_offsets
 
-_WALKABLE = tuple(t in C.WALKABLE for t in range(256))
-_PICKABLE = tuple(t in C.PICKABLE for t in range(256))
-_ALL = (C.UP, C.RIGHT, C.DOWN, C.LEFT)
+_WALKABLE = S.tile_flags(S.WALKABLE)
+_PICKABLE = S.tile_flags(S.PICKABLE)
+_FREE = S.tile_flags(S.FREE_TO_PUT_DOWN)
+_FLOOR_TILE, _FLOOR_COLOUR = S.FLOOR_PAIR
 
-# How a compiled rule or goal is evaluated.
-_HOLD, _AGENT_NEAR, _TILE_NEAR, _ON_TILE, _TILE_POS, _AGENT_POS, _NEVER = range(7)
-_EVERY_ACTION = tuple(range(C.NUM_ACTIONS))
+# the categories the kernels branch on, as plain ints
+_R_HOLD, _R_AGENT = int(S.RuleCategory.HOLD), int(S.RuleCategory.AGENT_NEAR)
+_G = S.GoalCategory
+_G_NONE, _G_HOLD, _G_ON_TILE = int(_G.NONE), int(_G.HOLD), int(_G.ON_TILE)
+_G_AGENT, _G_TILE, _G_TILE_POS, _G_AGENT_POS = (
+    int(_G.AGENT_NEAR),
+    int(_G.TILE_NEAR),
+    int(_G.TILE_ON_POSITION),
+    int(_G.AGENT_ON_POSITION),
+)
+
+_LAST_ACTION = C.NUM_ACTIONS - 1
+# what a copy takes over besides the grid bytes (everything else is derived from the map size)
+_COPIED = (
+    "height",
+    "width",
+    "view_size",
+    "max_steps",
+    "_loaded",
+    "_agent",
+    "_dir",
+    "_pocket_tile",
+    "_pocket_color",
+    "_steps",
+    "_rules",
+    "_goal",
+    "_goal_on",
+    "_goal_cell",
+)
 
 _F1 = np.float32(1.0)
 _F09 = np.float32(0.9)
-
-
-def _rule_spec(kind: int) -> tuple:
-    """``(category, trigger actions, A-side dirs, B-side dirs, leftover tile)`` of rule ``kind``."""
-    floor, empty = (C.FLOOR, C.BLACK), (C.EMPTY, C.EMPTY)
-    if kind == C.RULE_AGENT_HOLD:
-        return _HOLD, (C.PICK_UP,), (), (), empty
-    if kind == C.RULE_AGENT_NEAR:
-        return _AGENT_NEAR, (C.MOVE_FORWARD,), _ALL, (), empty
-    if kind == C.RULE_TILE_NEAR:
-        return _TILE_NEAR, (C.PUT_DOWN,), _ALL, _ALL, floor
-    if C.RULE_TILE_NEAR_UP <= kind <= C.RULE_TILE_NEAR_LEFT:  # B lies in direction d of A
-        d = kind - C.RULE_TILE_NEAR_UP
-        return _TILE_NEAR, (C.PUT_DOWN,), (d,), ((d + 2) % 4,), empty
-    if C.RULE_AGENT_NEAR_UP <= kind <= C.RULE_AGENT_NEAR_LEFT:  # the tile lies in direction d
-        return _AGENT_NEAR, (C.MOVE_FORWARD, C.PUT_DOWN), (kind - C.RULE_AGENT_NEAR_UP,), (), empty
-    raise ValueError(f"unknown rule id {kind} (valid: 0..{C.NUM_RULES - 1})")
-
-
-def _goal_spec(kind: int) -> tuple:
-    """``(category, trigger actions, A-side dirs, B-side dirs)`` of goal ``kind``."""
-    fixed = {
-        C.GOAL_EMPTY: (_NEVER, (), (), ()),
-        C.GOAL_AGENT_HOLD: (_HOLD, (C.PICK_UP,), (), ()),
-        C.GOAL_AGENT_ON_TILE: (_ON_TILE, (C.MOVE_FORWARD,), (), ()),
-        C.GOAL_AGENT_NEAR: (_AGENT_NEAR, (C.MOVE_FORWARD,), _ALL, ()),
-        C.GOAL_TILE_NEAR: (_TILE_NEAR, (C.PUT_DOWN,), _ALL, _ALL),
-        C.GOAL_TILE_ON_POSITION: (_TILE_POS, _EVERY_ACTION, (), ()),
-        C.GOAL_AGENT_ON_POSITION: (_AGENT_POS, _EVERY_ACTION, (), ()),
-    }
-    if kind in fixed:
-        return fixed[kind]
-    if C.GOAL_TILE_NEAR_UP <= kind <= C.GOAL_TILE_NEAR_LEFT:
-        d = kind - C.GOAL_TILE_NEAR_UP
-        return _TILE_NEAR, (C.PUT_DOWN,), (d,), ((d + 2) % 4,)
-    if C.GOAL_AGENT_NEAR_UP <= kind <= C.GOAL_AGENT_NEAR_LEFT:
-        return _AGENT_NEAR, (C.MOVE_FORWARD, C.PUT_DOWN), (kind - C.GOAL_AGENT_NEAR_UP,), ()
-    raise ValueError(f"unknown goal id {kind} (valid: 0..{C.NUM_GOALS - 1})")
 
 
 @lru_cache(maxsize=256)
@@ -84,15 +76,13 @@ def _compile(goal: bytes, rules: bytes) -> tuple[tuple[tuple, ...], tuple, tuple
     by_action: list[list[tuple]] = [[] for _ in range(C.NUM_ACTIONS)]
     for slot in range(0, len(rules), C.RULE_LEN):
         kind, at, ac, bt, bc, pt, pc = rules[slot : slot + C.RULE_LEN]
-        if kind == C.RULE_EMPTY:
-            continue
-        category, triggers, dirs_a, dirs_b, leftover = _rule_spec(kind)
-        rule = (category, at, ac, bt, bc, pt, pc, dirs_a, dirs_b, *leftover)
-        for action in triggers:
+        spec = S.rule_spec(kind)
+        rule = (int(spec.category), at, ac, bt, bc, pt, pc, spec.dirs_a, spec.dirs_b, *(spec.leftover or S.OFF_MAP))
+        for action in spec.triggers:
             by_action[action].append(rule)
-    category, triggers, dirs_a, dirs_b = _goal_spec(goal[0])
-    goal_entry = (category, goal[1], goal[2], goal[3], goal[4], dirs_a, dirs_b)
-    on_action = tuple(a in triggers for a in range(C.NUM_ACTIONS))
+    goal_kind = S.goal_spec(goal[0])
+    goal_entry = (int(goal_kind.category), goal[1], goal[2], goal[3], goal[4], goal_kind.dirs_a, goal_kind.dirs_b)
+    on_action = tuple(a in goal_kind.triggers for a in range(C.NUM_ACTIONS))
     return tuple(tuple(r) for r in by_action), goal_entry, on_action
 
 
@@ -110,8 +100,9 @@ class _Geometry:
         self.row = row = width + 2 * pad  # cells per padded row
         self.size = 2 * (height + 2 * pad) * row
         self.step = tuple(2 * (int(ddy) * row + int(ddx)) for ddy, ddx in C.DIRECTIONS)
-        self.clamped: list[tuple[int, ...] | None] = [None] * self.size
-        self.view: list[tuple[np.ndarray, ...] | None] = [None] * self.size
+        # per padded cell (empty for cells off the map)
+        self.clamped: list[tuple[int, ...]] = [()] * self.size
+        self.view: list[tuple[np.ndarray, ...]] = [()] * self.size
         ys = np.arange(height)[:, None, None, None, None] + pad
         xs = np.arange(width)[None, :, None, None, None] + pad
         view_cells = (ys + dy[None, None]) * row + xs + dx[None, None]  # (H, W, 4, V, V)
@@ -140,37 +131,53 @@ class ScalarWorld:
     :meth:`load` copies world ``index`` of an :class:`~.engine.XLandState` (e.g. the one of
     :func:`.engine.reset`); :meth:`step` and :meth:`observe` then behave exactly as
     :func:`.engine.step` / :func:`.engine.observe` on that world. Worlds of one map size and view
-    share their index tables, so many of them cost little more than their grids.
+    share their index tables, so many of them cost little more than their grids. A pickled or
+    (deep-)copied world is independent of the original and steps exactly as it would.
     """
 
     def __init__(self, height: int, width: int, view_size: int, max_steps: int):
         view_offsets(view_size)  # validates view_size
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
-        for name, value in (("height", height), ("width", width)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value!r}")
-        self.height, self.width, self.view_size = int(height), int(width), int(view_size)
-        self.max_steps = int(max_steps)
-        self._fmax = np.float32(self.max_steps)
-        geometry = _geometry(self.height, self.width, self.view_size)
-        self._offset = geometry.offset
-        self._pad, self._row = geometry.pad, geometry.row
-        self._step_offset, self._clamped, self._view = geometry.step, geometry.clamped, geometry.view
-        self._buf = bytearray(geometry.size)
-        padded = np.frombuffer(self._buf, dtype=np.uint8).reshape(-1, self._row, 2)
-        self._cells = padded.reshape(-1, 2)
-        self._interior = padded[self._pad : self._pad + self.height, self._pad : self._pad + self.width]
-
+        self.max_steps = check_int("max_steps", max_steps, minimum=1)
+        self.height = check_int("height", height, minimum=1)
+        self.width = check_int("width", width, minimum=1)
+        self.view_size = int(view_size)
+        self._attach(None)
         self._loaded = False
         self._agent = 0
         self._dir = 0
         self._pocket_tile = self._pocket_color = 0
         self._steps = 0
         self._rules: tuple[tuple[tuple, ...], ...] = ((),) * C.NUM_ACTIONS
-        self._goal: tuple = (_NEVER, 0, 0, 0, 0, (), ())
+        self._goal: tuple = (_G_NONE, 0, 0, 0, 0, (), ())
         self._goal_on: tuple[bool, ...] = (False,) * C.NUM_ACTIONS
         self._goal_cell = -1  # tile-on-position / agent-on-position target, -1 if off the map
+
+    def _attach(self, buf: bytearray | None) -> None:
+        """Take the shared index tables of this size and ``buf`` (a zeroed grid if None) with its views."""
+        self._fmax = np.float32(self.max_steps)
+        geometry = _geometry(self.height, self.width, self.view_size)
+        self._offset = geometry.offset
+        self._pad, self._row = geometry.pad, geometry.row
+        self._step_offset, self._clamped, self._view = geometry.step, geometry.clamped, geometry.view
+        self._buf = bytearray(geometry.size) if buf is None else buf
+        padded = np.frombuffer(self._buf, dtype=np.uint8).reshape(-1, self._row, 2)
+        self._cells = padded.reshape(-1, 2)
+        self._interior = padded[self._pad : self._pad + self.height, self._pad : self._pad + self.width]
+
+    # -- copies ----------------------------------------------------------------------------------
+    # The grid lives in one bytearray that numpy views share; copying the attributes one by one
+    # would give the copy views of a grid it no longer steps. A copy takes the bytes and makes its
+    # own views of them (the index tables are shared, read-only, by every world of one size).
+    def __getstate__(self) -> dict[str, Any]:
+        state = {name: getattr(self, name) for name in _COPIED}
+        state["grid_bytes"] = bytes(self._buf)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        state = dict(state)
+        buf = bytearray(state.pop("grid_bytes"))
+        self.__dict__.update(state)
+        self._attach(buf)
 
     # -- episode start ---------------------------------------------------------------------------
     def load(self, state: XLandState, index: int = 0) -> None:
@@ -194,8 +201,8 @@ class ScalarWorld:
         self._pocket_tile, self._pocket_color = (int(v) for v in state.pocket[index])
         self._steps = int(state.step_num[index])
         category, at, ac, bt, bc = self._goal[:5]
-        row, col = (bt, bc) if category == _TILE_POS else (at, ac)
-        on_map = category in (_TILE_POS, _AGENT_POS) and row < self.height and col < self.width
+        row, col = (bt, bc) if category == _G_TILE_POS else (at, ac)
+        on_map = category in (_G_TILE_POS, _G_AGENT_POS) and row < self.height and col < self.width
         self._goal_cell = self._offset(row, col) if on_map else -1
         self._loaded = True
 
@@ -204,8 +211,10 @@ class ScalarWorld:
         """Apply ``action`` (an int in 0..5), its rules and the goal test; ``(reward, done, success)``."""
         if not self._loaded:
             raise RuntimeError("ScalarWorld.step() before load()")
-        if not 0 <= action < C.NUM_ACTIONS:
-            raise ValueError(f"action {action!r} is not in 0..{C.NUM_ACTIONS - 1}")
+        if type(action) is not int:
+            action = check_int("action", action, minimum=0, maximum=_LAST_ACTION)
+        elif not 0 <= action <= _LAST_ACTION:
+            raise ValueError(f"action must be an int >= 0 and <= {_LAST_ACTION}, got {action}")
         buf = self._buf
         agent = self._agent
         if action == C.MOVE_FORWARD:
@@ -227,9 +236,9 @@ class ScalarWorld:
             if action == C.PICK_UP:
                 if self._pocket_tile == C.EMPTY and _PICKABLE[tile]:
                     self._pocket_tile, self._pocket_color = tile, buf[changed + 1]
-                    buf[changed], buf[changed + 1] = C.FLOOR, C.BLACK
+                    buf[changed], buf[changed + 1] = _FLOOR_TILE, _FLOOR_COLOUR
             elif action == C.PUT_DOWN:
-                if tile == C.FLOOR and self._pocket_tile != C.EMPTY:
+                if _FREE[tile] and self._pocket_tile != C.EMPTY:
                     buf[changed], buf[changed + 1] = self._pocket_tile, self._pocket_color
                     self._pocket_tile = self._pocket_color = 0
             elif tile == C.DOOR_CLOSED or (
@@ -251,10 +260,10 @@ class ScalarWorld:
         """Apply ``rules`` in slot order, each on the grid the previous ones left."""
         buf, offset = self._buf, self._step_offset
         for category, at, ac, bt, bc, pt, pc, dirs_a, dirs_b, lt, lc in rules:
-            if category == _HOLD:
+            if category == _R_HOLD:
                 if self._pocket_tile == at and self._pocket_color == ac:
                     self._pocket_tile, self._pocket_color = pt, pc
-            elif category == _AGENT_NEAR:
+            elif category == _R_AGENT:
                 # reading and writing one neighbour at a time is safe: the in-map neighbours are
                 # distinct cells, and an off-map one reads the padding, never a written cell
                 agent = self._agent
@@ -284,12 +293,12 @@ class ScalarWorld:
     def _goal_holds(self, changed: int) -> bool:
         buf, offset = self._buf, self._step_offset
         category, at, ac, bt, bc, dirs_a, dirs_b = self._goal
-        if category == _HOLD:
+        if category == _G_HOLD:
             return self._pocket_tile == at and self._pocket_color == ac
-        if category == _AGENT_NEAR:
+        if category == _G_AGENT:
             agent = self._agent
             return any(buf[agent + offset[d]] == at and buf[agent + offset[d] + 1] == ac for d in dirs_a)
-        if category == _TILE_NEAR:
+        if category == _G_TILE:
             tile, color = buf[changed], buf[changed + 1]
             if (
                 tile == at
@@ -302,12 +311,12 @@ class ScalarWorld:
                 and color == bc
                 and any(buf[changed + offset[d]] == at and buf[changed + offset[d] + 1] == ac for d in dirs_b)
             )
-        if category == _ON_TILE:
+        if category == _G_ON_TILE:
             return buf[self._agent] == at and buf[self._agent + 1] == ac
-        if category == _TILE_POS:
+        if category == _G_TILE_POS:
             cell = self._goal_cell
             return cell >= 0 and buf[cell] == at and buf[cell + 1] == ac
-        if category == _AGENT_POS:
+        if category == _G_AGENT_POS:
             return self._agent == self._goal_cell
         return False
 

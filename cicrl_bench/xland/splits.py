@@ -10,7 +10,9 @@ from __future__ import annotations
 import json
 from functools import cache
 from pathlib import Path
+from typing import Any
 
+from .._checks import check_choice, show
 from ..resources import levels_dir
 from .generator import PRESETS
 from .ruleset import Ruleset
@@ -20,9 +22,22 @@ SPLIT_VERSION = "1"
 
 def split_path(preset: str) -> Path:
     """Where the test split of ``preset`` lives."""
-    if preset not in PRESETS:
-        raise ValueError(f"unknown XLand preset {preset!r}; valid presets are {sorted(PRESETS)}")
-    return levels_dir() / "xland" / f"{preset}.json"
+    return levels_dir() / "xland" / f"{check_choice('preset', preset, PRESETS)}.json"
+
+
+def _read_json(path: Path) -> Any:
+    """The JSON document in ``path``; anything that is not UTF-8 JSON within Python's limits
+    (nesting depth, integer digits) raises ``ValueError`` naming the file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError(f"{path}: invalid JSON (nested too deeply)") from None
+    except ValueError as exc:  # JSONDecodeError, or an integer literal beyond Python's digit limit
+        raise ValueError(f"{path}: invalid JSON ({show(str(exc))})") from None
 
 
 @cache
@@ -30,24 +45,21 @@ def load_test_split(preset: str) -> tuple[Ruleset, ...]:
     """The test rulesets of ``preset`` (read once, then cached). A malformed file raises
     ``ValueError`` naming the file and the bad field."""
     path = split_path(preset)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: invalid JSON ({exc})") from None
+    data = _read_json(path)
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a JSON object at the top level")
+        raise ValueError(f"{path}: expected a JSON object at the top level, got {type(data).__name__}")
     if data.get("version") != SPLIT_VERSION:
-        raise ValueError(f"{path}: field 'version' is {data.get('version')!r}, expected {SPLIT_VERSION!r}")
+        raise ValueError(f"{path}: field 'version' is {show(data.get('version'))}, expected {SPLIT_VERSION!r}")
     if data.get("preset") != preset:
-        raise ValueError(f"{path}: field 'preset' is {data.get('preset')!r}, expected {preset!r}")
+        raise ValueError(f"{path}: field 'preset' is {show(data.get('preset'))}, expected {preset!r}")
     items = data.get("rulesets")
     if not isinstance(items, list) or not items:
-        raise ValueError(f"{path}: field 'rulesets' must be a non-empty list")
+        raise ValueError(f"{path}: field 'rulesets' must be a non-empty list, got {show(items)}")
     out = []
     for i, item in enumerate(items):
         try:
             out.append(Ruleset.from_dict(item))
-        except ValueError as exc:
+        except (TypeError, ValueError) as exc:
             raise ValueError(f"{path}: rulesets[{i}]: {exc}") from None
     return tuple(out)
 
