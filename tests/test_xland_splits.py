@@ -10,6 +10,8 @@ import pytest
 from cicrl_bench.resources import levels_dir
 from cicrl_bench.xland import planner, splits
 from cicrl_bench.xland.generator import PRESETS, sample_ruleset
+from cicrl_bench.xland.oracle import XLandOracle
+from cicrl_bench.xland.world import XLandWorld
 
 SEED = 20240601  # the seed scripts/make_xland_test_split.py uses
 
@@ -31,6 +33,27 @@ def test_split_files(preset):
     for rs in rulesets:
         assert rs.depth == PRESETS[preset].depth
         assert planner.is_solvable(rs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_the_oracle_solves_every_test_ruleset(preset):
+    world = XLandWorld(preset=preset, split="test")
+    unsolved = []
+    for i, ruleset in enumerate(splits.load_test_split(preset)):
+        rng = np.random.default_rng([0, i])
+        for _ in range(10):  # a few layouts: the oracle may get stuck in one
+            world.reset_world(ruleset, rng)
+            oracle = XLandOracle()
+            for _ in range(world.max_episode_steps):
+                _, _, done, success, _ = world.step_world(oracle.act_world(world))
+                if done:
+                    break
+            if success:
+                break
+        else:
+            unsolved.append(i)
+    assert unsolved == []
 
 
 def test_split_is_what_the_script_makes():
