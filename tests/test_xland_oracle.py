@@ -119,7 +119,11 @@ def test_oracle_agent_protocol():
     envs = gym.vector.SyncVectorEnv([lambda: gym.make("CICRL/XLand-NS-v0", preset="trivial", episodes=2)] * 2)
     agent = OracleAgent()
     agent.bind(envs)
-    agent.reset(2, [0, 1])
+    with pytest.raises(ValueError, match="num_envs must be the 2 envs bind"):
+        agent.reset(3)
+    with pytest.raises(TypeError, match="num_envs must be an int"):
+        agent.reset(2.0)
+    agent.reset(np.int64(2), [0, 1])
     obs, _ = envs.reset(seed=0)
     total = np.zeros(2)
     for _ in range(300):

@@ -185,20 +185,23 @@ def test_planner_compiles_the_specs():
         assert bool(compiled.hold) == (C.PICK_UP in spec.triggers)
         assert compiled.forward == ([(spec.dirs_a, a, p)] if C.MOVE_FORWARD in spec.triggers else [])
         assert len(compiled.put) == (C.PUT_DOWN in spec.triggers)
-        for category, dirs_a, dirs_b, *_, leftover in compiled.put:
-            assert (category, dirs_a, dirs_b) == (spec.category, spec.dirs_a, spec.dirs_b)
+        for agent_near, dirs_a, dirs_b, *_, leftover in compiled.put:
+            assert agent_near == (spec.category is S.RuleCategory.AGENT_NEAR)
+            assert (dirs_a, dirs_b) == (spec.dirs_a, spec.dirs_b)
             assert leftover == (S.pair_code(*spec.leftover) if spec.leftover else 0)
         (producer,) = compiled.producers[p]
         assert producer.category is spec.category
         assert len(producer.inputs) == sum(o is S.Operand.OBJECT for o in spec.operands)
 
 
-def test_planner_refuses_kinds_it_does_not_model(monkeypatch):
-    ruleset = _one_rule_ruleset(S.RULES[C.RULE_AGENT_HOLD])
+def test_planner_refuses_kinds_it_does_not_model():
     toggled = S.RuleSpec(C.RULE_AGENT_HOLD, "agent_hold", S.RuleCategory.HOLD, (C.TOGGLE,))
-    monkeypatch.setattr(S, "RULES", (S.RULES[0], toggled, *S.RULES[2:]))
-    with pytest.raises(ValueError, match=r"rule kind 'agent_hold' .*toggle.* is not modelled"):
-        planner._Compiled(ruleset)
+    with pytest.raises(ValueError, match=r"rule kind 'agent_hold' \(HOLD on toggle\) is not modelled"):
+        planner._rule_form(toggled)
+    on_turns = S.GoalSpec(C.GOAL_AGENT_NEAR, "agent_near", S.GoalCategory.AGENT_NEAR, (C.TURN_LEFT,), S.ALL_DIRECTIONS)
+    with pytest.raises(ValueError, match=r"goal kind 'agent_near' \(AGENT_NEAR on turn_left\) is not modelled"):
+        planner._check_goal(on_turns)
+    assert [form.category for form in planner._RULE_FORMS] == [spec.category for spec in S.RULES]
 
 
 def test_oracle_and_generator_use_the_tile_classes():

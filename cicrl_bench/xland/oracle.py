@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .._checks import check_int
 from . import constants as C
 from . import semantics as S
 from .planner import PICK, PUT, TOUCH, AbstractState, Step, plan, variants
@@ -314,8 +315,9 @@ class OracleAgent:
 
     def reset(self, num_envs: int, seeds: Sequence[int] | None = None) -> None:
         """Start fresh oracles for ``num_envs`` lifetimes."""
+        num_envs = check_int("num_envs", num_envs, minimum=0)
         if num_envs != len(self._worlds):
-            raise ValueError(f"OracleAgent.reset: num_envs={num_envs} but bind() received {len(self._worlds)} envs")
+            raise ValueError(f"num_envs must be the {len(self._worlds)} envs bind() received, got {num_envs}")
         self._oracles = [XLandOracle() for _ in range(num_envs)]
 
     def act(self, observations) -> np.ndarray:

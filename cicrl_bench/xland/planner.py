@@ -54,6 +54,7 @@ _R, _G = S.RuleCategory, S.GoalCategory
 _OBJECT_CODES = frozenset(S.pair_code(t, c) for t in S.OBJECT_TILES for c in range(C.NUM_COLORS))
 _PICKABLE_CODES = frozenset(S.pair_code(t, c) for t in S.PICKABLE for c in range(C.NUM_COLORS))
 _is_object = _OBJECT_CODES.__contains__
+_PAIR_OF = {S.pair_code(t, c): (t, c) for t in range(C.NUM_TILES) for c in range(C.NUM_COLORS)}
 #: Default node budget of the breadth-first fallback search.
 SEARCH_BUDGET = 4000
 
@@ -93,12 +94,59 @@ class _Producer(NamedTuple):
 
 
 def _abstract(floor: tuple[int, ...], pocket: int) -> AbstractState:
-    return AbstractState(tuple(sorted(map(S.pair_of, floor))), S.pair_of(pocket) if pocket else None)
+    return AbstractState(tuple(sorted(map(_PAIR_OF.__getitem__, floor))), _PAIR_OF[pocket] if pocket else None)
 
 
 def _unmodelled(what: str, spec: S.RuleSpec | S.GoalSpec) -> ValueError:
     actions = ", ".join(C.ACTION_NAMES[a] for a in spec.triggers)
     return ValueError(f"planner: {what} kind {spec.name!r} ({spec.category.name} on {actions}) is not modelled")
+
+
+class _RuleForm(NamedTuple):
+    """What one rule kind does in the planner's interactions."""
+
+    category: S.RuleCategory
+    on_pick: bool  # a hold rule, checked on pick up
+    on_forward: bool  # an agent-near rule checked on forward moves
+    on_put: bool  # checked on put downs (agent-near or tile-near)
+    agent_near: bool
+    dirs_a: tuple[int, ...]
+    dirs_b: tuple[int, ...]
+    leftover: int  # pair code a firing tile-near rule leaves at the put cell
+
+
+def _rule_form(spec: S.RuleSpec) -> _RuleForm:
+    """The planner's form of ``spec``: hold rules on pick up, agent-near rules on forward moves and
+    put downs, tile-near rules on put downs; any other kind raises ``ValueError``."""
+    triggers, category = set(spec.triggers), spec.category
+    hold = category is _R.HOLD and triggers == {C.PICK_UP}
+    agent = category is _R.AGENT_NEAR and bool(triggers) and triggers <= {C.MOVE_FORWARD, C.PUT_DOWN}
+    tile = category is _R.TILE_NEAR and triggers == {C.PUT_DOWN} and spec.leftover is not None
+    if not (hold or agent or tile or (category is _R.NONE and not triggers)):
+        raise _unmodelled("rule", spec)
+    leftover = S.pair_code(*spec.leftover) if spec.leftover else 0
+    on_forward, on_put = C.MOVE_FORWARD in triggers, C.PUT_DOWN in triggers
+    return _RuleForm(category, hold, on_forward, on_put, agent, spec.dirs_a, spec.dirs_b, leftover)
+
+
+#: The planner's form of every rule kind, by id (a kind it cannot model fails here, at import).
+_RULE_FORMS = tuple(_rule_form(spec) for spec in S.RULES)
+
+
+_MODELLED_GOALS = {
+    _G.NONE: ((),),
+    _G.HOLD: ((C.PICK_UP,),),
+    _G.AGENT_NEAR: ((C.MOVE_FORWARD,), (C.PUT_DOWN,), (C.MOVE_FORWARD, C.PUT_DOWN)),
+    _G.TILE_NEAR: ((C.PUT_DOWN,),),
+}
+
+
+def _check_goal(spec: S.GoalSpec) -> None:
+    """``ValueError`` unless the planner models ``spec`` (hold, agent-near, tile-near goals)."""
+    if spec.depends_on_layout:
+        raise ValueError(f"planner: goal id {spec.kind} depends on the layout and cannot be planned abstractly")
+    if tuple(sorted(spec.triggers)) not in _MODELLED_GOALS.get(spec.category, ()):
+        raise _unmodelled("goal", spec)
 
 
 class _Compiled:
@@ -109,58 +157,63 @@ class _Compiled:
     triggered otherwise raises ``ValueError``. Each list keeps ruleset order.
     """
 
-    __slots__ = ("dirs", "forward", "ga", "gb", "goal", "hold", "producers", "put", "relevant")
+    __slots__ = (
+        "dirs",
+        "forward",
+        "ga",
+        "gb",
+        "goal",
+        "hold",
+        "hold_goal",
+        "producers",
+        "put",
+        "put_goal_dirs",
+        "relevant",
+        "tile_goal",
+        "touch_goal_dirs",
+    )
 
     def __init__(self, rs: Ruleset):
         self.forward: list[tuple[tuple[int, ...], int, int]] = []  # (dirs, a, prod): on a forward move
         self.hold: list[tuple[int, int]] = []  # (a, prod): on a pick up
-        # (category, dirs_a, dirs_b, a, b, prod, leftover): on a put down
-        self.put: list[tuple[S.RuleCategory, tuple[int, ...], tuple[int, ...], int, int, int, int]] = []
+        # (agent-near?, dirs_a, dirs_b, a, b, prod, leftover): on a put down
+        self.put: list[tuple[bool, tuple[int, ...], tuple[int, ...], int, int, int, int]] = []
         self.producers: dict[int, list[_Producer]] = {}
         dirs: set[int] = set()
-        for r in rs.rules:
-            spec = S.rule_spec(r[0])
-            a, b, p = (S.pair_code(r[i], r[i + 1]) for i in (C.RULE_A, C.RULE_B, C.RULE_PRODUCT))
-            triggers = set(spec.triggers)
-            inputs: tuple[int, ...]
-            if spec.category is _R.HOLD and triggers == {C.PICK_UP}:
+        pair_code, ra, rb, rp = S.pair_code, C.RULE_A, C.RULE_B, C.RULE_PRODUCT
+        for r in rs.rules:  # a Ruleset holds known, non-empty kinds only
+            form = _RULE_FORMS[r[0]]
+            a, b, p = pair_code(r[ra], r[ra + 1]), pair_code(r[rb], r[rb + 1]), pair_code(r[rp], r[rp + 1])
+            inputs: tuple[int, ...] = (a, b) if form.category is _R.TILE_NEAR else (a,)
+            if form.on_pick:
                 self.hold.append((a, p))
-                inputs = (a,)
-            elif spec.category is _R.AGENT_NEAR and triggers and triggers <= {C.MOVE_FORWARD, C.PUT_DOWN}:
-                if C.MOVE_FORWARD in triggers:
-                    self.forward.append((spec.dirs_a, a, p))
-                if C.PUT_DOWN in triggers:
-                    self.put.append((spec.category, spec.dirs_a, (), a, 0, p, 0))
-                if spec.dirs_a != _ALL:
-                    dirs.update(spec.dirs_a)
-                inputs = (a,)
-            elif spec.category is _R.TILE_NEAR and triggers == {C.PUT_DOWN} and spec.leftover is not None:
-                self.put.append((spec.category, spec.dirs_a, spec.dirs_b, a, b, p, S.pair_code(*spec.leftover)))
-                inputs = (a, b)
-            else:
-                raise _unmodelled("rule", spec)
-            self.producers.setdefault(p, []).append(_Producer(spec.category, spec.dirs_a, spec.dirs_b, inputs))
+            if form.on_forward:
+                self.forward.append((form.dirs_a, a, p))
+            if form.on_put:
+                self.put.append((form.agent_near, form.dirs_a, form.dirs_b, a, b, p, form.leftover))
+            if form.agent_near and form.dirs_a != _ALL:
+                dirs.update(form.dirs_a)
+            self.producers.setdefault(p, []).append(_Producer(form.category, form.dirs_a, form.dirs_b, inputs))
         g = rs.goal
         self.goal = goal = S.goal_spec(g[0])
-        if goal.depends_on_layout:
-            raise ValueError(f"planner: goal id {g[0]} depends on the layout and cannot be planned abstractly")
-        self.ga, self.gb = S.pair_code(g[C.GOAL_A], g[C.GOAL_A + 1]), S.pair_code(g[C.GOAL_B], g[C.GOAL_B + 1])
-        modelled = {
-            _G.NONE: (set(),),
-            _G.HOLD: ({C.PICK_UP},),
-            _G.AGENT_NEAR: ({C.MOVE_FORWARD}, {C.PUT_DOWN}, {C.MOVE_FORWARD, C.PUT_DOWN}),
-            _G.TILE_NEAR: ({C.PUT_DOWN},),
-        }
-        if set(goal.triggers) not in modelled[goal.category]:
-            raise _unmodelled("goal", goal)
-        if goal.category is _G.AGENT_NEAR and goal.dirs_a != _ALL:
+        _check_goal(goal)
+        self.ga, self.gb = pair_code(g[C.GOAL_A], g[C.GOAL_A + 1]), pair_code(g[C.GOAL_B], g[C.GOAL_B + 1])
+        near_goal = goal.category is _G.AGENT_NEAR
+        if near_goal and goal.dirs_a != _ALL:
             dirs.update(goal.dirs_a)
+        # the goal as the interactions check it: directions of a touch / a put that reach it
+        self.touch_goal_dirs = goal.dirs_a if near_goal and C.MOVE_FORWARD in goal.triggers else ()
+        self.put_goal_dirs = goal.dirs_a if near_goal and C.PUT_DOWN in goal.triggers else ()
+        self.hold_goal = goal.category is _G.HOLD
+        self.tile_goal = (goal.dirs_a, goal.dirs_b) if goal.category is _G.TILE_NEAR else None
         # directions worth trying: those some directional agent-near rule/goal names, plus one other
         spare = [d for d in _ALL if d not in dirs]
         self.dirs = tuple(sorted(dirs)) + tuple(spare[:1])
         # objects that can contribute to the goal (backward closure through the producers)
-        goal_objects = {_G.NONE: (), _G.HOLD: (self.ga,), _G.AGENT_NEAR: (self.ga,)}
-        relevant = set(goal_objects.get(goal.category, (self.ga, self.gb)))
+        if goal.category is _G.TILE_NEAR:
+            relevant = {self.ga, self.gb}
+        else:
+            relevant = {self.ga} if goal.category is not _G.NONE else set()
         frontier = list(relevant)
         while frontier:
             x = frontier.pop()
@@ -181,38 +234,31 @@ class _Compiled:
         for dirs, a, p in self.forward:
             if cell == a and e in dirs:
                 cell = p
-        goal = self.goal
-        done = (
-            goal.category is _G.AGENT_NEAR and C.MOVE_FORWARD in goal.triggers and cell == self.ga and e in goal.dirs_a
-        )
-        return cell, done
+        return cell, cell == self.ga and e in self.touch_goal_dirs
 
     def pickup(self, held: int) -> tuple[int, bool]:
         for a, p in self.hold:
             if held == a:
                 held = p
-        return held, self.goal.category is _G.HOLD and held == self.ga
+        return held, self.hold_goal and held == self.ga
 
     def putdown(self, t: int, f: int, u: int, d: int) -> tuple[int, int, bool]:
         """Put ``t`` facing ``f``; ``u`` (0: none) lies in direction ``d`` of the put cell.
 
         The agent's only neighbouring object is then the put one, in direction ``f``."""
         cell = t
-        for category, dirs_a, dirs_b, a, b, p, left in self.put:
-            if category is _R.AGENT_NEAR:
+        for agent_near, dirs_a, dirs_b, a, b, p, left in self.put:
+            if agent_near:
                 if cell == a and f in dirs_a:
                     cell = p
             elif u and ((cell == a and u == b and d in dirs_a) or (cell == b and u == a and d in dirs_b)):
                 u, cell = p, left
-        goal = self.goal
-        if goal.category is _G.AGENT_NEAR:
-            done = C.PUT_DOWN in goal.triggers and cell == self.ga and f in goal.dirs_a
-        elif goal.category is _G.TILE_NEAR and u:
-            ga, gb = self.ga, self.gb
-            done = (cell == ga and u == gb and d in goal.dirs_a) or (cell == gb and u == ga and d in goal.dirs_b)
-        else:
-            done = False
-        return cell, u, done
+        if self.put_goal_dirs:
+            return cell, u, cell == self.ga and f in self.put_goal_dirs
+        if self.tile_goal is not None and u:
+            (dirs_a, dirs_b), ga, gb = self.tile_goal, self.ga, self.gb
+            return cell, u, (cell == ga and u == gb and d in dirs_a) or (cell == gb and u == ga and d in dirs_b)
+        return cell, u, False
 
 
 def _remove(floor: tuple[int, ...], x: int) -> tuple[int, ...]:
@@ -396,7 +442,7 @@ class _Recipe:
 
 def _successors(c: _Compiled, floor: tuple[int, ...], pocket: int):
     rel = c.relevant
-    targets = sorted({x for x in floor if x in rel}, key=S.pair_of)  # by (tile, colour)
+    targets = sorted({x for x in floor if x in rel}, key=_PAIR_OF.__getitem__)  # by (tile, colour)
     if not pocket:
         for x in targets:
             for e in c.dirs:

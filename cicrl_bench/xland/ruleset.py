@@ -35,6 +35,7 @@ from .semantics import OBJECT_TILES
 OBJECT_COLORS = (C.RED, C.GREEN, C.BLUE, C.PURPLE, C.YELLOW, C.GREY, C.WHITE, C.BROWN, C.PINK, C.ORANGE)
 
 _FIELDS = ("goal", "rules", "init_tiles", "depth")
+_OBJECT_TILES = frozenset(OBJECT_TILES)
 _NO_PAIR = (0, 0)
 _SIDE_PHRASE = ("directly above", "directly to the right of", "directly below", "directly to the left of")
 
@@ -43,15 +44,21 @@ def _int_tuple(value: Any, name: str, length: int | None) -> tuple[int, ...]:
     """``value`` as a tuple of ints in ``0..255`` (a uint8 table row)."""
     if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
         raise TypeError(f"{name} must be a sequence of ints, got {show(value)}")
-    out = tuple(check_int(f"{name}[{i}]", v, minimum=0, maximum=255) for i, v in enumerate(value))
+    out = tuple(value)
+    if not all(type(v) is int and 0 <= v <= 255 for v in out):  # plain in-range ints need no conversion
+        out = tuple(check_int(f"{name}[{i}]", v, minimum=0, maximum=255) for i, v in enumerate(out))
     if length is not None and len(out) != length:
         raise ValueError(f"{name} must have {length} values, got {len(out)}: {show(out)}")
     return out
 
 
+def _is_object(pair: tuple[int, ...]) -> bool:
+    return pair[0] in _OBJECT_TILES and 0 < pair[1] < C.NUM_COLORS
+
+
 def _check_object(pair: tuple[int, ...], name: str, *, product: bool = False) -> None:
     tile, colour = pair
-    if product and pair == S.FLOOR_PAIR:
+    if _is_object(pair) or (product and pair == S.FLOOR_PAIR):
         return
     if tile not in OBJECT_TILES:
         allowed = "an object tile or (FLOOR, BLACK)" if product else "an object tile"
@@ -63,11 +70,12 @@ def _check_object(pair: tuple[int, ...], name: str, *, product: bool = False) ->
 def _check_operands(row: tuple[int, ...], operands: tuple[S.Operand, S.Operand], name: str, kind: str) -> None:
     """Check the ``a`` and ``b`` pairs (at 1:3 and 3:5) of a goal or rule ``row`` against its spec."""
     for operand, first in zip(operands, (1, 3)):
-        pair, where = row[first : first + 2], f"{name}[{first}:{first + 2}]"
+        pair = row[first : first + 2]
         if operand is S.Operand.OBJECT:
-            _check_object(pair, where)
+            if not _is_object(pair):
+                _check_object(pair, f"{name}[{first}:{first + 2}]")
         elif operand is S.Operand.NONE and pair != _NO_PAIR:
-            raise ValueError(f"{where} must be (0, 0) for {kind}, got {pair!r}")
+            raise ValueError(f"{name}[{first}:{first + 2}] must be (0, 0) for {kind}, got {pair!r}")
 
 
 def _name(tile: int, colour: int) -> str:

@@ -5,7 +5,8 @@ Python mirror of one engine world instead. Everything that does not change withi
 prepared once: the grid lives in a zero-padded ``bytearray`` that a numpy array shares (the
 observation is one ``take`` through a precomputed index, the ``grid`` accessor a view), every
 cell knows its clamped front / neighbour cells and its view indices for each direction, and a
-ruleset is compiled into per-action tuples of rules and a goal test.
+ruleset is compiled from the specs of :mod:`.semantics` into per-action tuples of rules and a
+goal test.
 
 The semantics are exactly those of :func:`.engine.step` and :func:`.engine.observe` for ``B = 1``
 (same rewards as float32 values, done, success, grid, agent, pocket and view bytes), edge cases
