@@ -1,12 +1,13 @@
 """XLand-NS single env vs Farama Minigrid, random actions, measured in the same process.
 
-    python benchmarks/xland_single.py [--steps 100000]
+    python benchmarks/xland_single.py [--steps 100000] [--clock wall|cpu]
 
 Rows: the registered lifetime envs through ``gymnasium.make`` (wrappers included), the bare
 ``XLandWorld`` (its scalar step path, no lifetime protocol), and the batched engine stepping one
 world (``engine.step`` + ``engine.observe`` with B=1), which the scalar path replaces for the
 single env. Needs the ``benchmarks`` extra (``minigrid``) for the reference; without it only
-XLand-NS is timed.
+XLand-NS is timed. ``--clock cpu`` times this process's CPU time instead of elapsed time, for
+machines that other jobs share.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 
 import gymnasium as gym
 import numpy as np
-from common import best_rate, row
+from common import CLOCKS, best_rate, row
 
 import cicrl_bench  # noqa: F401  (registers the IDs)
 from cicrl_bench.xland import engine
@@ -89,20 +90,22 @@ def engine_stepper(seed: int = 0):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=100_000)
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall")
     args = parser.parse_args()
+    clock = CLOCKS[args.clock]
     try:
         import minigrid  # noqa: F401
 
-        reference = best_rate(stepper("MiniGrid-Empty-8x8-v0"), args.steps)
+        reference = best_rate(stepper("MiniGrid-Empty-8x8-v0"), args.steps, clock=clock)
         print(row("Farama Minigrid MiniGrid-Empty-8x8-v0", reference))
     except ImportError:
         reference = None
         print("minigrid not installed: pip install -e '.[benchmarks]' for the reference")
     for env_id in ("CICRL/XLand-NS-v0", "CICRL/XLand-Static-v0"):
-        print(row(f"{env_id} (single env)", best_rate(stepper(env_id), args.steps), reference))
-    print(row("XLandWorld (bare world, scalar step)", best_rate(world_stepper(), args.steps), reference))
+        print(row(f"{env_id} (single env)", best_rate(stepper(env_id), args.steps, clock=clock), reference))
+    print(row("XLandWorld (bare world, scalar step)", best_rate(world_stepper(), args.steps, clock=clock), reference))
     engine_steps = max(args.steps // 10, 1)  # the slow path: fewer steps suffice
-    print(row("engine.step + observe, B=1", best_rate(engine_stepper(), engine_steps), reference))
+    print(row("engine.step + observe, B=1", best_rate(engine_stepper(), engine_steps, clock=clock), reference))
 
 
 if __name__ == "__main__":

@@ -117,7 +117,7 @@ class _RuleForm(NamedTuple):
 
 def _rule_form(spec: S.RuleSpec) -> _RuleForm:
     """The planner's form of ``spec``: hold rules on pick up, agent-near rules on forward moves and
-    put downs, tile-near rules on put downs; any other kind raises ``ValueError``."""
+    put downs, tile-near rules on put downs, the empty kind never; any other kind raises ``ValueError``."""
     triggers, category = set(spec.triggers), spec.category
     hold = category is _R.HOLD and triggers == {C.PICK_UP}
     agent = category is _R.AGENT_NEAR and bool(triggers) and triggers <= {C.MOVE_FORWARD, C.PUT_DOWN}
