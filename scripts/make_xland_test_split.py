@@ -38,6 +38,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20240601)
     parser.add_argument("--out", type=Path, default=ROOT / "levels" / "xland")
     args = parser.parse_args()
+    if args.count < 1:
+        parser.error(f"--count must be a positive int, got {args.count}")
     args.out.mkdir(parents=True, exist_ok=True)
     for preset in PRESETS:
         doc = make_split(preset, args.count, args.seed)

@@ -552,10 +552,12 @@ def test_layouts_are_walled_connected_rooms(name):
 def test_layout_names_and_sizes():
     assert (get_layout("R1").height, get_layout("R6").height, get_layout("R9").height) == (9, 13, 16)
     assert get_layout("R9-25x25").width == 25
-    with pytest.raises(ValueError, match="R1, R2, R4, R6, R9"):
+    with pytest.raises(ValueError, match="layout must be one of 'R1', 'R2', 'R4', 'R6', 'R9', 'R1-9x9'"):
         get_layout("R3")
-    with pytest.raises(ValueError, match="unknown layout 'R1-10x10'"):
+    with pytest.raises(ValueError, match=r"got 'R1-10x10'"):
         get_layout("R1-10x10")
+    with pytest.raises(TypeError, match="layout must be one of"):
+        get_layout(1)
 
 
 # --- batching ---------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import check_choice
 from .constants import BLACK, BLUE, DOOR_CLOSED, FLOOR, GREEN, GREY, PURPLE, RED, WALL, YELLOW
 
 #: Colours a door between rooms may take.
@@ -137,9 +138,9 @@ _BUILDERS = {1: _one_room, 2: _two_rooms, 4: _four_rooms, 6: _six_rooms, 9: _nin
 
 
 def get_layout(name: str) -> Layout:
-    """The layout called ``name`` (see the module docstring); ValueError for unknown names."""
-    if not isinstance(name, str) or name not in LAYOUT_NAMES:
-        raise ValueError(f"unknown layout {name!r}; valid layouts: {', '.join(LAYOUT_NAMES)}")
+    """The layout called ``name`` (see the module docstring); ``ValueError`` for an unknown name,
+    ``TypeError`` for a non-string."""
+    check_choice("layout", name, LAYOUT_NAMES)
     head, _, size = name.partition("-")
     rooms = int(head[1:])
     side = int(size.split("x")[0]) if size else LAYOUT_SIZES[rooms][0]

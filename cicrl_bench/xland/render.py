@@ -13,6 +13,7 @@ import math
 import numpy as np
 from PIL import Image, ImageDraw
 
+from .._checks import check_int
 from . import constants as C
 from .engine import view_offsets
 
@@ -51,6 +52,9 @@ TILE_CHARS = {
     C.HEX: "h",
     C.STAR: "*",
 }
+#: Cell sizes of :func:`render_rgb`, in pixels: the smallest that fits every glyph, and a bound on
+#: the image (a 25x25 map is then 6,400 pixels wide).
+MIN_TILE_SIZE, MAX_TILE_SIZE = 3, 256
 #: One letter per colour id in the text grid.
 COLOR_CHARS = "?rgbpyeKowni"
 AGENT_CHARS = "^>v<"
@@ -106,7 +110,9 @@ def _draw_tile(draw: ImageDraw.ImageDraw, tile: int, color: tuple, x0: int, y0: 
 def render_rgb(
     grid: np.ndarray, agent_pos: tuple[int, int], agent_dir: int, view_size: int, tile_size: int = 24
 ) -> np.ndarray:
-    """An ``(H * tile_size, W * tile_size, 3)`` uint8 image of ``grid`` with the agent and its view."""
+    """An ``(H * tile_size, W * tile_size, 3)`` uint8 image of ``grid`` with the agent and its view
+    (``tile_size`` pixels a cell, :data:`MIN_TILE_SIZE` to :data:`MAX_TILE_SIZE`)."""
+    tile_size = check_int("tile_size", tile_size, minimum=MIN_TILE_SIZE, maximum=MAX_TILE_SIZE)
     height, width = grid.shape[:2]
     floor = PALETTE[grid[..., 1]].astype(np.int32)
     floor = np.where((grid[..., 0] == C.FLOOR)[..., None], floor, 0)
