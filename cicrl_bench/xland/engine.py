@@ -108,7 +108,7 @@ _RULE_CAT, _RULE_TRIG, _RULE_DIRS_A, _RULE_DIRS_B = _kind_tables(S.RULES)
 _RULE_LEFT = np.array([s.leftover or S.OFF_MAP for s in S.RULES], dtype=np.uint8)
 _RULE_LEFT.setflags(write=False)
 _GOAL_CAT, _GOAL_TRIG, _GOAL_DIRS_A, _GOAL_DIRS_B = _kind_tables(S.GOALS)
-_NUM_RULES, _NUM_GOALS = len(S.RULES), len(S.GOALS)
+_NUM_RULES, _NUM_GOALS, _NUM_GOAL_CATEGORIES = len(S.RULES), len(S.GOALS), len(S.GoalCategory)
 
 
 def view_offsets(view_size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -585,7 +585,7 @@ def _check_goal(state: XLandState, world: _World, actions: np.ndarray) -> np.nda
     codes = world.codes
     cat, goal = state.goal_cat[envs], state.goal[envs]
     goal_a, goal_b = _pair_codes(goal, GOAL_A), _pair_codes(goal, GOAL_B)
-    present = np.bincount(cat, minlength=len(S.GoalCategory))
+    present = np.bincount(cat, minlength=_NUM_GOAL_CATEGORIES)
     if present[_G_HOLD]:
         m = _which(cat == _G_HOLD)
         success[envs[m]] = world.pocket[envs[m]] == goal_a[m]
