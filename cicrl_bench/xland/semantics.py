@@ -80,7 +80,7 @@ _TILE_BITS = 0xFF
 _COLOUR_BITS = 0xFF00
 _COLOUR_SHIFT = 8
 
-Code = TypeVar("Code", int, np.ndarray)
+_Code = TypeVar("_Code", int, np.ndarray)
 
 
 def pair_code(tile: int, colour: int) -> int:
@@ -93,12 +93,12 @@ def pair_of(code: int) -> tuple[int, int]:
     return code & _TILE_BITS, code >> _COLOUR_SHIFT
 
 
-def tile_of(code: Code) -> Code:
+def tile_of(code: _Code) -> _Code:
     """The tile id of ``code`` (an int or an integer array of codes)."""
     return code & _TILE_BITS
 
 
-def with_tile(code: Code, tile: int) -> Code:
+def with_tile(code: _Code, tile: int) -> _Code:
     """``code`` with its tile replaced by ``tile`` and its colour kept (ints or integer arrays)."""
     return code & _COLOUR_BITS | tile
 
