@@ -38,13 +38,18 @@ def is_bool(value: Any) -> bool:
 
 
 def is_int(value: Any) -> bool:
-    """Whether ``value`` is a Python or numpy integer (booleans excluded)."""
-    return isinstance(value, (int, np.integer)) and not is_bool(value)
+    """Whether ``value`` is a Python or numpy integer (booleans and ``np.timedelta64`` excluded)."""
+    return isinstance(value, (int, np.integer)) and not is_bool(value) and not isinstance(value, np.timedelta64)
 
 
 def is_real(value: Any) -> bool:
-    """Whether ``value`` is a real number: an int or a float, Python or numpy (booleans excluded)."""
-    return isinstance(value, (numbers.Real, np.integer, np.floating)) and not is_bool(value)
+    """Whether ``value`` is a real number: an int or a float, Python or numpy (booleans and ``np.timedelta64``
+    excluded)."""
+    return (
+        isinstance(value, (numbers.Real, np.integer, np.floating))
+        and not is_bool(value)
+        and not isinstance(value, np.timedelta64)
+    )
 
 
 def _bounds_text(minimum: float | None, maximum: float | None, min_open: bool, max_open: bool) -> str:
