@@ -82,6 +82,9 @@ def level_pool(levels: Sequence[str | Path] | None = None, size: str | None = No
 class KinetixWorld(Domain):
     """Kinetix-NS inner episodes (see the module docstring for levels, dynamics and spaces)."""
 
+    #: Schedule phases it makes dynamics for: resampled profiles and the drift profiles.
+    phase_params = frozenset({frozenset(), frozenset({"alpha", "regime"})})
+
     def __init__(
         self,
         *,
