@@ -1,10 +1,17 @@
 """The interface between the lifetime protocol and a domain (XLand-NS, Kinetix-NS).
 
-A *domain* owns one world and plays inner episodes in it under *dynamics* (a ruleset, a physics
-profile) that the lifetime chooses from its schedule. The lifetime owns everything else: the
-episode counter, the schedule, the in-context inputs (previous action / reward, episode start),
-the infos and the gymnasium termination signals. One lifetime implementation therefore serves
-every domain.
+A domain plays two roles, kept apart so that each can be used alone:
+
+* a :class:`DynamicsSource` describes the domain without playing it: its spaces, its inner-episode
+  step limit, and the *dynamics* (a ruleset, a physics profile) it makes when a schedule phase asks
+  for them, with a stable id for each. A natively batched vector env needs only this, next to its
+  own batched engine;
+* a :class:`World` plays inner episodes under the dynamics it is handed.
+
+A :class:`Domain` is both in one object; it is what :class:`~cicrl_bench.lifetime.LifetimeEnv`
+drives. The lifetime owns everything else: the episode counter, the schedule, the in-context inputs
+(previous action / reward, episode start), the infos and the gymnasium termination signals. One
+lifetime implementation therefore serves every domain.
 """
 
 from __future__ import annotations
@@ -16,30 +23,38 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from .schedules import PLAIN, PhaseParams
 
-class Domain(abc.ABC):
-    """A world that plays inner episodes under dynamics handed to it by the lifetime.
+
+class DynamicsSource(abc.ABC):
+    """The dynamics of a domain's lifetimes, and the spaces every world of the domain shares.
 
     Subclasses set, in ``__init__``:
 
     * ``observation_space``: the space of the domain observation (the lifetime's ``"obs"`` entry);
-    * ``action_space``: the space of one action;
+    * ``action_space``: the space of one action (``Discrete`` or ``Box``);
     * ``reward_range``: ``(low, high)`` bounds of one step's reward;
-    * ``max_episode_steps``: the inner-episode step limit (the domain ends its episode there).
+    * ``max_episode_steps``: the inner-episode step limit (the world ends its episode there);
 
-    Randomness comes only from the generators passed in, so a lifetime is a pure function of
-    its seed.
+    and, as a class or instance attribute, ``phase_params``: the sets of param keys of the schedule
+    phases it makes dynamics for (see :mod:`cicrl_bench.schedules`). The default, ``{∅}``, is plain
+    switching only; an env refuses at construction a schedule whose phases ask for more.
+
+    Randomness comes only from the generators passed in, so a lifetime is a pure function of its
+    seed. A source may keep per-lifetime state that :meth:`begin_lifetime` sets (by assignment, not
+    by mutating shared objects): a vector env stepping many lifetimes gives each a shallow copy.
     """
 
     observation_space: spaces.Space
     action_space: spaces.Space
     reward_range: tuple[float, float]
     max_episode_steps: int
+    phase_params: PhaseParams = PLAIN
 
     def begin_lifetime(self, rng: np.random.Generator) -> None:
         """Called once at the start of every lifetime, before any dynamics are made.
 
-        Domains whose schedules perturb a lifetime-wide base (e.g. cosmetic recolouring of one
+        Sources whose schedules perturb a lifetime-wide base (e.g. cosmetic recolouring of one
         ruleset) draw that base here. The default does nothing.
         """
 
@@ -49,7 +64,7 @@ class Domain(abc.ABC):
 
         ``params`` is empty for plain switching; structured schedules put keys in it
         (``"depth"``, ``"cosmetic"``, ``"alpha"``/``"regime"``); see
-        :mod:`cicrl_bench.schedules`. Unknown keys must raise ``ValueError``.
+        :mod:`cicrl_bench.schedules`. Keys outside ``phase_params`` must raise ``ValueError``.
         """
 
     @abc.abstractmethod
@@ -59,9 +74,13 @@ class Domain(abc.ABC):
         (Result matrices and vector envs store ids as int64.)
         """
 
+
+class World(abc.ABC):
+    """Plays inner episodes under dynamics handed to it (new layout / level instance every episode)."""
+
     @abc.abstractmethod
     def reset_world(self, dynamics: Any, rng: np.random.Generator) -> Any:
-        """Start an inner episode under ``dynamics`` (new layout / level instance); return its obs."""
+        """Start an inner episode under ``dynamics``, drawing its layout from ``rng``; return its obs."""
 
     @abc.abstractmethod
     def step_world(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -78,3 +97,10 @@ class Domain(abc.ABC):
 
     def close(self) -> None:
         """Release resources held by the world."""
+
+
+class Domain(DynamicsSource, World):
+    """A world that is also the source of its own dynamics: what a lifetime env drives.
+
+    Implement the abstract methods of both :class:`DynamicsSource` and :class:`World`.
+    """

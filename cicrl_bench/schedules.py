@@ -1,9 +1,10 @@
 """Schedules: which dynamics are in force in each inner episode of a lifetime.
 
-A schedule turns a lifetime length ``E`` and a random generator into a *plan*: one
-:class:`Phase` per inner episode. Episodes whose phases have the same ``key`` share the same
-dynamics; a new key means the domain makes new dynamics (always different from every other key's
-dynamics in that lifetime). ``params`` tell the domain *what kind* of dynamics to make:
+A schedule turns a lifetime length ``E`` and a random generator into a :class:`Plan`: one
+:class:`Phase` per inner episode, computed when it is first asked for, so a lifetime of any length
+starts at once. Episodes whose phases have the same ``key`` share the same dynamics; a new key means
+the domain makes new dynamics (always different from every other key's dynamics in that lifetime).
+``params`` tell the domain *what kind* of dynamics to make:
 
 ====================  =======================================  ==================================
 schedule              keys                                     params
@@ -20,8 +21,12 @@ schedule              keys                                     params
 ``linear`` & co.      one key per α regime                     ``{"alpha": α_t, "regime": r}``
 ====================  =======================================  ==================================
 
-Continuous drift (seed appendix C.2.1) uses the normalised time ``t = j / E`` of episode ``j``:
-linear ``α = t``, step ``α = ⌊8t⌋ mod 2``, sinus ``α = 0.5 (1 + sin 8πt)``, sawtooth
+A schedule states the param keys its phases carry (:attr:`Schedule.phase_params`) and a domain the
+ones it makes dynamics for (:attr:`~cicrl_bench.domain.DynamicsSource.phase_params`), so an env
+refuses a schedule that does not fit its domain when it is made, before any lifetime starts.
+
+Continuous drift (the CICRL paper, appendix C.2.1) uses the normalised time ``t = j / E`` of episode
+``j``: linear ``α = t``, step ``α = ⌊8t⌋ mod 2``, sinus ``α = 0.5 (1 + sin 8πt)``, sawtooth
 ``α = 4t mod 1``; the domain sets every drifting parameter to ``p_min + α (p_max − p_min)``.
 Because α changes every episode, *which episodes count as the same dynamics* is a choice: we split
 ``[0, 1]`` into ``regimes`` equal bins (default 5) and episodes whose α falls in the same bin share a
@@ -32,6 +37,11 @@ Depth increase goes from depth 0 to ``max_depth`` linearly over the lifetime: ep
 ``⌊(max_depth + 1) j / E⌋``. Random cosmetic keeps one base ruleset per lifetime and recolours it
 anew at every phase (phase 0 is the base itself).
 
+Lifetime length: plans cost nothing up front and drawing the phase of episode ``j`` costs at most
+the phases up to ``j`` (random phase lengths are drawn in order, once). A lifetime may therefore have
+up to :data:`MAX_EPISODES` episodes; what it holds grows with the phases it has *reached*, not with
+its length.
+
 Every schedule is also accepted by name (with keyword overrides) through :func:`make_schedule`.
 """
 
@@ -39,11 +49,25 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable, Mapping
+from array import array
+from bisect import bisect_right
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from functools import partial
+from typing import Any, overload
 
 import numpy as np
+
+from ._checks import check_choice, check_int, is_int, show
+
+#: The longest lifetime a plan (and the int64 infos of a vector env) can number.
+MAX_EPISODES = 2**63 - 1
+
+#: Sets of param keys, one set per kind of phase (``frozenset()`` is a phase without params).
+PhaseParams = frozenset[frozenset[str]]
+
+#: The phase params of plain switching: every phase asks for new dynamics, no params.
+PLAIN: PhaseParams = frozenset({frozenset()})
 
 
 @dataclass(frozen=True)
@@ -57,22 +81,60 @@ class Phase:
         return dict(self.params)
 
 
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an int, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
+class Plan(Sequence[Phase]):
+    """The phases of one lifetime, one per inner episode, each computed when first asked for.
+
+    ``plan[j]`` is the phase of episode ``j`` (negative indices and slices as for a list);
+    ``key_limit`` bounds the keys: every phase key lies in ``range(key_limit)``.
+    """
+
+    def __init__(self, episodes: int, key_limit: int):
+        self.episodes = episodes
+        self.key_limit = key_limit
+
+    @abc.abstractmethod
+    def _phase(self, episode: int) -> Phase:
+        """The phase of episode ``episode`` (``0 <= episode < len(self)``)."""
+
+    def __len__(self) -> int:
+        return self.episodes
+
+    @overload
+    def __getitem__(self, episode: int) -> Phase: ...
+
+    @overload
+    def __getitem__(self, episode: slice) -> list[Phase]: ...
+
+    def __getitem__(self, episode: int | slice) -> Phase | list[Phase]:
+        if isinstance(episode, slice):
+            return [self._phase(j) for j in range(*episode.indices(self.episodes))]
+        if not is_int(episode):
+            raise TypeError(f"plan indices must be ints or slices, got {show(episode)}")
+        j = int(episode)
+        if j < 0:
+            j += self.episodes
+        if not 0 <= j < self.episodes:
+            raise IndexError(f"episode {episode} is outside a lifetime of {self.episodes} episodes")
+        return self._phase(j)
+
+    def __iter__(self) -> Iterator[Phase]:
+        return (self._phase(j) for j in range(self.episodes))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(episodes={self.episodes})"
 
 
 class Schedule(abc.ABC):
     """Decides, episode by episode, which dynamics are in force in a lifetime."""
 
-    name: ClassVar[str]
-
     @abc.abstractmethod
-    def plan(self, episodes: int, rng: np.random.Generator) -> list[Phase]:
-        """Return one :class:`Phase` per inner episode of a lifetime of ``episodes`` episodes."""
+    def plan(self, episodes: int, rng: np.random.Generator) -> Plan:
+        """The :class:`Plan` of a lifetime of ``episodes`` episodes, drawing from ``rng`` as it goes."""
+
+    @property
+    def phase_params(self) -> PhaseParams:
+        """The sets of param keys its phases carry: a domain must make dynamics for each of them."""
+        return PLAIN
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
@@ -85,85 +147,133 @@ class Schedule(abc.ABC):
         return hash((type(self), tuple(sorted(vars(self).items(), key=lambda kv: kv[0]))))
 
 
-def _phases_from_lengths(lengths: list[int], episodes: int, first_key: int = 0) -> list[Phase]:
-    plan: list[Phase] = []
-    for offset, length in enumerate(lengths):
-        plan.extend([Phase(first_key + offset)] * length)
-    return plan[:episodes]
+class IndexedSchedule(Schedule):
+    """A schedule whose phase of episode ``j`` is a function of ``j`` and the lifetime length alone."""
+
+    def plan(self, episodes: int, rng: np.random.Generator | None) -> Plan:
+        return _IndexedPlan(self, episodes)
+
+    @abc.abstractmethod
+    def phase(self, episode: int, episodes: int) -> Phase:
+        """The phase of episode ``episode`` of a lifetime of ``episodes`` episodes."""
+
+    @abc.abstractmethod
+    def key_limit(self, episodes: int) -> int:
+        """A bound on the keys of a lifetime of ``episodes`` episodes (every key is below it)."""
 
 
-def _random_lengths(episodes: int, n_min: int, n_max: int, rng: np.random.Generator) -> list[int]:
-    lengths: list[int] = []
-    while sum(lengths) < episodes:
-        lengths.append(int(rng.integers(n_min, n_max + 1)))
-    return lengths
+class _IndexedPlan(Plan):
+    def __init__(self, schedule: IndexedSchedule, episodes: int):
+        super().__init__(episodes, schedule.key_limit(episodes))
+        self._schedule = schedule
+
+    def _phase(self, episode: int) -> Phase:
+        return self._schedule.phase(episode, self.episodes)
 
 
-class Static(Schedule):
+class _RandomLengthsPlan(Plan):
+    """Consecutive phases of lengths ``U{n_min..n_max}``, each a new key, drawn in order as reached.
+
+    Phase ``k`` starts at episode ``starts[k]``; the phase lengths are drawn from ``rng`` one at a
+    time, only as far as the episodes asked for, so any access order gives the same plan.
+    """
+
+    def __init__(self, episodes: int, n_min: int, n_max: int, rng: np.random.Generator, param: str | None):
+        super().__init__(episodes, episodes)  # every phase has at least one episode
+        self._n_min, self._n_max, self._rng, self._param = n_min, n_max, rng, param
+        self._starts = array("q", [0])  # start of every drawn phase, then the end of the last one
+
+    def _phase(self, episode: int) -> Phase:
+        starts = self._starts
+        while starts[-1] <= episode:
+            starts.append(starts[-1] + int(self._rng.integers(self._n_min, self._n_max + 1)))
+        key = bisect_right(starts, episode) - 1
+        return Phase(key, ((self._param, key),)) if self._param else Phase(key)
+
+
+class _ErasPlan(Plan):
+    """``head`` for the first ``len(head)`` episodes, then ``tail`` with its keys moved past the head's."""
+
+    def __init__(self, head: Plan, tail: Plan):
+        super().__init__(len(head) + len(tail), head.key_limit + tail.key_limit)
+        self._head, self._tail = head, tail
+
+    def _phase(self, episode: int) -> Phase:
+        head = self._head
+        if episode < len(head):
+            return head[episode]
+        # both eras draw from one generator: the head draws all it ever will before the tail starts
+        head[-1]
+        phase = self._tail[episode - len(head)]
+        return Phase(phase.key + head.key_limit, phase.params)
+
+
+class Static(IndexedSchedule):
     """One dynamics for the whole lifetime (standard ICRL)."""
 
-    name = "static"
+    def phase(self, episode, episodes):
+        return Phase(0)
 
-    def plan(self, episodes, rng):
-        return [Phase(0)] * episodes
+    def key_limit(self, episodes):
+        return 1
 
 
-class FixedSwitching(Schedule):
+class FixedSwitching(IndexedSchedule):
     """New dynamics every ``n`` episodes."""
 
-    name = "fixed"
-
     def __init__(self, n: int = 5):
-        self.n = _check_int("n", n, 1)
+        self.n = check_int("n", n, minimum=1)
 
-    def plan(self, episodes, rng):
-        return [Phase(j // self.n) for j in range(episodes)]
+    def phase(self, episode, episodes):
+        return Phase(episode // self.n)
+
+    def key_limit(self, episodes):
+        return -(-episodes // self.n)
 
 
 class RandomSwitching(Schedule):
-    """New dynamics after ``N ~ U{n_min..n_max}`` episodes, redrawn for every phase (seed 4.3)."""
-
-    name = "random"
+    """New dynamics after ``N ~ U{n_min..n_max}`` episodes, redrawn for every phase (the CICRL paper, 4.3)."""
 
     def __init__(self, n_min: int = 1, n_max: int = 10):
-        self.n_min = _check_int("n_min", n_min, 1)
-        self.n_max = _check_int("n_max", n_max, 1)
+        self.n_min = check_int("n_min", n_min, minimum=1)
+        self.n_max = check_int("n_max", n_max, minimum=1)
         if self.n_max < self.n_min:
-            raise ValueError(f"n_max must be >= n_min, got n_min={n_min}, n_max={n_max}")
+            raise ValueError(f"n_max must be >= n_min, got n_min={self.n_min}, n_max={self.n_max}")
 
     def plan(self, episodes, rng):
-        return _phases_from_lengths(_random_lengths(episodes, self.n_min, self.n_max, rng), episodes)
+        return _RandomLengthsPlan(episodes, self.n_min, self.n_max, rng, None)
 
 
-class DomainRandomization(Schedule):
+class DomainRandomization(IndexedSchedule):
     """New dynamics every episode."""
 
-    name = "dr"
+    def phase(self, episode, episodes):
+        return Phase(episode)
 
-    def plan(self, episodes, rng):
-        return [Phase(j) for j in range(episodes)]
+    def key_limit(self, episodes):
+        return episodes
 
 
 class Eras(Schedule):
-    """Composite eras (seed 5.3): ``first`` before episode ``boundary``, ``second`` from it on.
+    """Composite eras (the CICRL paper, 5.3): ``first`` before episode ``boundary``, ``second`` from it on.
 
     The second era never reuses the first era's dynamics.
     """
 
-    name = "eras"
-
     def __init__(self, first: Schedule, second: Schedule, boundary: int = 25):
         if not isinstance(first, Schedule) or not isinstance(second, Schedule):
-            raise TypeError(f"first and second must be Schedules, got {first!r}, {second!r}")
+            raise TypeError(f"first and second must be Schedules, got {show(first)}, {show(second)}")
         self.first = first
         self.second = second
-        self.boundary = _check_int("boundary", boundary, 1)
+        self.boundary = check_int("boundary", boundary, minimum=1)
+
+    @property
+    def phase_params(self) -> PhaseParams:
+        return self.first.phase_params | self.second.phase_params
 
     def plan(self, episodes, rng):
         head = self.first.plan(min(episodes, self.boundary), rng)
-        tail = self.second.plan(max(episodes - self.boundary, 0), rng)
-        offset = max((p.key for p in head), default=-1) + 1
-        return head + [Phase(p.key + offset, p.params) for p in tail]
+        return _ErasPlan(head, self.second.plan(max(episodes - self.boundary, 0), rng))
 
 
 def static_then_fast(boundary: int = 25, n_min: int = 1, n_max: int = 5) -> Eras:
@@ -176,42 +286,46 @@ def fast_then_static(boundary: int = 25, n_min: int = 1, n_max: int = 5) -> Eras
     return Eras(RandomSwitching(n_min, n_max), Static(), boundary)
 
 
-class ABLoop(Schedule):
-    """Two dynamics A and B alternating, each for ``period`` episodes (seed C.2.1)."""
-
-    name = "ab_loop"
+class ABLoop(IndexedSchedule):
+    """Two dynamics A and B alternating, each for ``period`` episodes (the CICRL paper, C.2.1)."""
 
     def __init__(self, period: int = 3):
-        self.period = _check_int("period", period, 1)
+        self.period = check_int("period", period, minimum=1)
 
-    def plan(self, episodes, rng):
-        return [Phase((j // self.period) % 2) for j in range(episodes)]
+    def phase(self, episode, episodes):
+        return Phase((episode // self.period) % 2)
+
+    def key_limit(self, episodes):
+        return 2
 
 
-class DepthIncrease(Schedule):
-    """Reasoning depth rising linearly from 0 to ``max_depth`` over the lifetime (seed C.2.1)."""
-
-    name = "depth"
+class DepthIncrease(IndexedSchedule):
+    """Reasoning depth rising linearly from 0 to ``max_depth`` over the lifetime (the CICRL paper, C.2.1)."""
 
     def __init__(self, max_depth: int = 3):
-        self.max_depth = _check_int("max_depth", max_depth, 0)
+        self.max_depth = check_int("max_depth", max_depth, minimum=0)
 
-    def plan(self, episodes, rng):
-        levels = self.max_depth + 1
-        plan = []
-        for j in range(episodes):
-            depth = (levels * j) // episodes
-            plan.append(Phase(depth, (("depth", depth),)))
-        return plan
+    @property
+    def phase_params(self) -> PhaseParams:
+        return frozenset({frozenset({"depth"})})
+
+    def phase(self, episode, episodes):
+        depth = ((self.max_depth + 1) * episode) // episodes
+        return Phase(depth, (("depth", depth),))
+
+    def key_limit(self, episodes):
+        return self.max_depth + 1
 
 
 class RandomCosmetic(RandomSwitching):
-    """One base ruleset recoloured anew every ``U{n_min..n_max}`` episodes (seed C.2.1)."""
+    """One base ruleset recoloured anew every ``U{n_min..n_max}`` episodes (the CICRL paper, C.2.1)."""
 
-    name = "cosmetic"
+    @property
+    def phase_params(self) -> PhaseParams:
+        return frozenset({frozenset({"cosmetic"})})
 
     def plan(self, episodes, rng):
-        return [Phase(p.key, (("cosmetic", p.key),)) for p in super().plan(episodes, rng)]
+        return _RandomLengthsPlan(episodes, self.n_min, self.n_max, rng, "cosmetic")
 
 
 def alpha_linear(t: float) -> float:
@@ -242,27 +356,27 @@ ALPHA_PATTERNS: Mapping[str, Callable[[float], float]] = {
 }
 
 
-class ContinuousDrift(Schedule):
+class ContinuousDrift(IndexedSchedule):
     """Physics driven by ``α_t`` of a pattern at ``t = j / E``; ``regimes`` bins define identity."""
 
-    name = "drift"
-
     def __init__(self, pattern: str = "linear", regimes: int = 5):
-        if pattern not in ALPHA_PATTERNS:
-            raise ValueError(f"unknown drift pattern {pattern!r}; valid: {sorted(ALPHA_PATTERNS)}")
-        self.pattern = pattern
-        self.regimes = _check_int("regimes", regimes, 1)
+        self.pattern = check_choice("pattern", pattern, tuple(ALPHA_PATTERNS))
+        self.regimes = check_int("regimes", regimes, minimum=1)
+
+    @property
+    def phase_params(self) -> PhaseParams:
+        return frozenset({frozenset({"alpha", "regime"})})
 
     def alpha(self, t: float) -> float:
         return ALPHA_PATTERNS[self.pattern](t)
 
-    def plan(self, episodes, rng):
-        plan = []
-        for j in range(episodes):
-            alpha = self.alpha(j / episodes)
-            regime = min(int(alpha * self.regimes), self.regimes - 1)
-            plan.append(Phase(regime, (("alpha", alpha), ("regime", regime))))
-        return plan
+    def phase(self, episode, episodes):
+        alpha = self.alpha(episode / episodes)
+        regime = min(int(alpha * self.regimes), self.regimes - 1)
+        return Phase(regime, (("alpha", alpha), ("regime", regime)))
+
+    def key_limit(self, episodes):
+        return self.regimes
 
 
 _FACTORIES: dict[str, Callable[..., Schedule]] = {
@@ -276,10 +390,7 @@ _FACTORIES: dict[str, Callable[..., Schedule]] = {
     "ab_loop": ABLoop,
     "depth": DepthIncrease,
     "cosmetic": RandomCosmetic,
-    "linear": lambda **kw: ContinuousDrift("linear", **kw),
-    "step": lambda **kw: ContinuousDrift("step", **kw),
-    "sinus": lambda **kw: ContinuousDrift("sinus", **kw),
-    "sawtooth": lambda **kw: ContinuousDrift("sawtooth", **kw),
+    **{pattern: partial(ContinuousDrift, pattern) for pattern in ALPHA_PATTERNS},
 }
 
 SCHEDULE_NAMES: tuple[str, ...] = tuple(_FACTORIES)
@@ -296,12 +407,23 @@ def make_schedule(schedule: Schedule | str, **kwargs: Any) -> Schedule:
             raise TypeError(f"schedule options {sorted(kwargs)} only apply to a schedule given by name")
         return schedule
     if not isinstance(schedule, str):
-        raise TypeError(f"schedule must be a Schedule or a name, got {schedule!r}")
+        raise TypeError(f"schedule must be a Schedule or a name, got {show(schedule)}")
     try:
         factory = _FACTORIES[schedule]
     except KeyError:
-        raise ValueError(f"unknown schedule {schedule!r}; valid names: {', '.join(SCHEDULE_NAMES)}") from None
+        raise ValueError(f"unknown schedule {show(schedule)}; valid names: {', '.join(SCHEDULE_NAMES)}") from None
     try:
         return factory(**kwargs)
     except TypeError as err:
         raise TypeError(f"bad options for schedule {schedule!r}: {err}") from None
+
+
+def schedules_for(phase_params: PhaseParams) -> tuple[str, ...]:
+    """The names of the schedules (with their default options) whose phases all lie in ``phase_params``."""
+    return tuple(name for name, factory in _FACTORIES.items() if factory().phase_params <= phase_params)
+
+
+def describe_params(phase_params: PhaseParams) -> str:
+    """``phase_params`` in words: ``"none; alpha and regime"`` style, one entry per kind of phase."""
+    kinds = sorted(" and ".join(sorted(keys)) if keys else "none" for keys in phase_params)
+    return "; ".join(kinds) if kinds else "nothing"

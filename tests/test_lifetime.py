@@ -30,7 +30,7 @@ def test_check_env_passes():
 
 
 def test_lifetime_is_episodes_inner_episodes_with_infos():
-    env = LifetimeEnv(ToyDomain(), episodes=7, schedule="dr")
+    env = LifetimeEnv(ToyDomain(arms=20), episodes=7, schedule="dr")
     steps = run_lifetime(env, seed=3)
     ends = [s for s in steps[1:] if s[3]["episode_done"]]
     assert [s[3]["episode_index"] for s in ends] == list(range(7))
@@ -113,8 +113,11 @@ def test_same_seed_same_lifetime_and_different_seed_differs():
 def test_bad_actions_and_arguments_raise_clear_errors():
     env = LifetimeEnv(ToyDomain(), episodes=2)
     env.reset(seed=0)
-    for bad in (4, -1, 1.5, "0", True):
+    for bad in (4, -1):
         with pytest.raises(ValueError, match="action"):
+            env.step(bad)
+    for bad in (1.5, "0", True):
+        with pytest.raises(TypeError, match="action"):
             env.step(bad)
     env.step(np.int32(1))
     with pytest.raises(ValueError, match="episodes"):

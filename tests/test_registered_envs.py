@@ -112,7 +112,7 @@ def test_kinetix_actions_outside_the_box_are_rejected_not_clipped(action):
 def test_xland_action_outside_discrete_space_is_rejected():
     env = gym.make("CICRL/XLand-NS-v0", episodes=2)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="outside the action space"):
+    with pytest.raises(ValueError, match="action must be an int in"):
         env.step(6)
 
 

@@ -95,7 +95,9 @@ def test_bad_schedule_names_and_options_raise():
         S.make_schedule("random", n_min=5, n_max=2)
     with pytest.raises(TypeError, match="bad options for schedule 'static'"):
         S.make_schedule("static", n=3)
-    with pytest.raises(ValueError, match="unknown drift pattern"):
+    with pytest.raises(ValueError, match="pattern must be one of"):
         S.ContinuousDrift("zigzag")
-    with pytest.raises(ValueError, match="n must be >= 1"):
+    with pytest.raises(ValueError, match="n must be an int >= 1"):
         S.FixedSwitching(0)
+    with pytest.raises(TypeError, match="n must be an int"):
+        S.FixedSwitching(2.5)

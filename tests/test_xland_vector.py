@@ -103,8 +103,10 @@ def test_bad_arguments_and_actions():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="env 1"):
         env.step(np.array([0, 6]))
-    with pytest.raises(ValueError, match="2 integer actions"):
+    with pytest.raises(TypeError, match="2 integer actions"):
         env.step(np.array([0.0, 1.0]))
+    with pytest.raises(TypeError, match="2 integer actions"):
+        env.step(np.array([0, 1], dtype="m8[s]"))
     with pytest.raises(ValueError, match="2 integer actions"):
         env.step(np.array([0, 1, 2]))
 

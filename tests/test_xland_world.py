@@ -14,20 +14,24 @@ HOLD_BALL = Ruleset(goal=(C.GOAL_AGENT_HOLD, C.BALL, C.RED, 0, 0), rules=(), ini
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "name"),
+    ("kwargs", "error", "name"),
     [
-        ({"preset": "huge"}, "preset"),
-        ({"split": "val"}, "split"),
-        ({"layout": "R5"}, "layout"),
-        ({"view_size": 4}, "view_size"),
-        ({"view_size": 1}, "view_size"),
-        ({"max_steps": 0}, "max_steps"),
-        ({"max_steps": 2.5}, "max_steps"),
-        ({"pool": []}, "pool"),
+        ({"preset": "huge"}, ValueError, "preset"),
+        ({"preset": 3}, TypeError, "preset"),
+        ({"split": "val"}, ValueError, "split"),
+        ({"layout": "R5"}, ValueError, "layout"),
+        ({"view_size": 4}, ValueError, "view_size"),
+        ({"view_size": 1}, ValueError, "view_size"),
+        ({"view_size": 10**6}, ValueError, "view_size"),
+        ({"view_size": 5.0}, TypeError, "view_size"),
+        ({"max_steps": 0}, ValueError, "max_steps"),
+        ({"max_steps": 2.5}, TypeError, "max_steps"),
+        ({"pool": []}, ValueError, "pool"),
+        ({"pool": "rulesets"}, TypeError, "pool"),
     ],
 )
-def test_bad_arguments_name_themselves(kwargs, name):
-    with pytest.raises(ValueError, match=name):
+def test_bad_arguments_name_themselves(kwargs, error, name):
+    with pytest.raises(error, match=name):
         XLandWorld(**kwargs)
 
 

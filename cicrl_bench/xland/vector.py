@@ -3,10 +3,15 @@
 :class:`XLandVectorEnv` gives, step for step (observations, rewards, terminations and infos),
 exactly what gymnasium's ``SyncVectorEnv`` over ``N`` :class:`~cicrl_bench.xland.env.XLandEnv`
 gives with the same seeds (``reset(seed=s)`` seeds lifetime ``i`` with ``s + i``) and the same
-autoreset mode. The world step is one batched engine call; only worlds whose inner episode or
-lifetime ends this step are visited one by one, to draw their next layout and ruleset from their
-own generators. Every world's ruleset is kept as rows of padded engine tables, rewritten only
-when its ruleset changes, so that restarting a batch of episodes is a few array operations.
+autoreset mode. It shares the lifetime protocol of the single env (:mod:`cicrl_bench.lifetime`:
+options, spaces, plans, the switch rule, info entries) in its batched form
+(:class:`~cicrl_bench.lifetime.LifetimeBatch`) and needs only an
+:class:`~cicrl_bench.xland.world.XLandSource` for its rulesets, no single-world env.
+
+The world step is one batched engine call; only worlds whose inner episode or lifetime ends this
+step are visited one by one, to draw their next layout and ruleset from their own generators.
+Every world's ruleset is kept as rows of padded engine tables, rewritten only when its ruleset
+changes, so that restarting a batch of episodes is a few array operations.
 """
 
 from __future__ import annotations
@@ -16,95 +21,99 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space, create_empty_array
+from gymnasium.vector.utils import batch_space
 
-from ..lifetime import LifetimePlan, lifetime_streams
-from ..schedules import Schedule
+from .._checks import check_int, is_int, show
+from ..lifetime import (
+    LifetimeBatch,
+    LifetimeEnv,
+    LifetimePlan,
+    LifetimeProtocol,
+    OptionGroups,
+    check_render_mode,
+    no_action,
+)
 from . import engine
 from .constants import GOAL_LEN, NUM_ACTIONS, RULE_LEN
 from .env import XLandEnv
 from .render import render_ansi, render_rgb
-from .world import XLandWorld
+from .ruleset import Ruleset
+from .world import XLandSource
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-_BASE_INFO_KEYS = ("episode_index", "episode_step", "dynamics_id", "switch", "episode_done")
-_END_INFO_KEYS = ("episode_return", "episode_length", "episode_success")
+
+_OPTIONS = OptionGroups("XLandVectorEnv", LifetimeEnv.__init__, XLandSource.__init__)
 
 
 class XLandVectorEnv(VectorEnv):
     """``num_envs`` XLand-NS lifetimes in one batched engine.
 
-    Arguments are those of :class:`~cicrl_bench.xland.env.XLandEnv` plus ``num_envs`` and
-    ``autoreset_mode`` (an ``AutoresetMode`` or its value: ``"NextStep"``, gymnasium's default, or
-    ``"SameStep"``), honoured as gymnasium defines them: with next-step, the ``step`` after a
-    lifetime ends resets that lifetime (its action is ignored; reward 0, ``terminated`` False, the reset info); with
-    same-step, the ending step already returns the new lifetime's first observation and info,
-    and the last ones go to ``info["final_obs"]`` / ``info["final_info"]``.
+    ## Description
+    The vectorised form of :class:`~cicrl_bench.xland.env.XLandEnv`: the same lifetimes, spaces,
+    rewards and infos (see its docstring), batched as gymnasium's vector envs batch them.
+
+    ## Arguments
+    ``num_envs`` (1), ``autoreset_mode`` (an ``AutoresetMode`` or its value: ``"NextStep"``,
+    gymnasium's default, or ``"SameStep"``), and every option of ``XLandEnv``. The modes are
+    honoured as gymnasium defines them: with next-step, the ``step`` after a lifetime ends resets
+    that lifetime (its action is ignored; reward 0, ``terminated`` False, the reset info); with
+    same-step, the ending step already returns the new lifetime's first observation and info, and
+    the last ones go to ``info["final_obs"]`` / ``info["final_info"]``. Actions are an int array of
+    shape ``(num_envs,)`` (``TypeError`` for other dtypes, ``ValueError`` for other shapes or
+    values outside 0..5).
+
+    ```python
+    import gymnasium as gym
+    import cicrl_bench  # registers the IDs
+
+    envs = gym.make_vec("CICRL/XLand-NS-v0", num_envs=1024, episodes=25)
+    obs, infos = envs.reset(seed=0)  # lifetime i is seeded with 0 + i
+    obs, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())
+    ```
+
+    ## Version History
+    * v0: the initial release.
     """
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        *,
-        episodes: int = 25,
-        schedule: Schedule | str = "random",
-        split: str = "train",
-        preset: str = "small",
-        layout: str = "R1",
-        view_size: int = 5,
-        max_steps: int | None = None,
-        notify: str = "hidden",
-        render_mode: str | None = None,
-        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-    ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+    @_OPTIONS.signature
+    def __init__(self, num_envs: int = 1, *, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **options):
+        n = check_int("num_envs", num_envs, minimum=1)
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
             mode = None
         if mode not in AUTORESET_MODES:
             valid = ", ".join(m.value for m in AUTORESET_MODES)
-            raise ValueError(f"autoreset_mode must be one of {valid}, got {autoreset_mode!r}")
-        world_kwargs = dict(preset=preset, split=split, layout=layout, view_size=view_size, max_steps=max_steps)
-        # one single env validates every argument and defines the spaces exactly as XLandEnv does
-        template = XLandEnv(
-            episodes=episodes, schedule=schedule, notify=notify, render_mode=render_mode, **world_kwargs
-        )
-        self.num_envs = int(num_envs)
+            raise ValueError(f"autoreset_mode must be one of {valid}, got {show(autoreset_mode)}")
+        lifetime, world = _OPTIONS.split(options)
+        render_mode = check_render_mode(lifetime.pop("render_mode"), XLandEnv.metadata["render_modes"])
+        source = XLandSource(**world)
+        self.protocol = LifetimeProtocol(source, **lifetime)
+        self.num_envs = n
         self.autoreset_mode = mode
         self.metadata = {**XLandEnv.metadata, "autoreset_mode": mode}
         self.render_mode = render_mode
-        self.episodes = template.episodes
-        self.schedule = template.schedule
-        self.notify = notify
-        self.single_observation_space = template.observation_space
-        self.single_action_space = template.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.episodes = self.protocol.episodes
+        self.schedule = self.protocol.schedule
+        self.notify = self.protocol.notify
+        self.single_observation_space = self.protocol.observation_space
+        self.single_action_space = self.protocol.action_space
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.layout = source.layout
+        self.view_size = source.view_size
+        self.max_episode_steps = source.max_episode_steps
+        self._offsets = engine.view_offsets(self.view_size)
+        self._no_action = int(no_action(self.single_action_space))
 
-        self.worlds = [template.domain] + [XLandWorld(**world_kwargs) for _ in range(self.num_envs - 1)]
-        world = self.worlds[0]
-        self.layout = world.layout
-        self.view_size = world.view_size
-        self.max_episode_steps = world.max_episode_steps
-        self._offsets = engine.view_offsets(view_size)
-
-        n = self.num_envs
+        self._batch = LifetimeBatch(self.protocol, n)
         self._np_randoms: list[np.random.Generator | None] = [None] * n
-        self._world_rngs: list[np.random.Generator | None] = [None] * n
-        self._plans: list[LifetimePlan | None] = [None] * n
-        self._rulesets: list[Any] = [None] * n
+        self._rulesets: list[Ruleset | None] = [None] * n
         self._tables = _RulesetTables(n)
         self._state: engine.XLandState | None = None
-        self._episode = np.zeros(n, dtype=np.int64)
-        self._ep_step = np.zeros(n, dtype=np.int64)
-        self._ep_return = np.zeros(n, dtype=np.float64)
-        self._dyn_id = np.zeros(n, dtype=np.int64)
-        self._switch = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
         self._started = np.zeros(n, dtype=bool)
-        self._last_obs: dict[str, np.ndarray] = create_empty_array(self.single_observation_space, n, fn=np.zeros)
+        self._last_obs: dict[str, np.ndarray] | None = None
 
     # -- accessors for analysis, oracles and tests -------------------------------------------
     @property
@@ -115,33 +124,28 @@ class XLandVectorEnv(VectorEnv):
         return self._state
 
     @property
-    def rulesets(self) -> tuple:
+    def rulesets(self) -> tuple[Ruleset | None, ...]:
         """The ruleset in force in every world."""
         return tuple(self._rulesets)
 
     @property
     def plans(self) -> tuple[LifetimePlan | None, ...]:
         """Every lifetime's plan (its phases and the dynamics made so far)."""
-        return tuple(self._plans)
+        return tuple(None if lifetime is None else lifetime.plan for lifetime in self._batch.lifetimes)
 
     # -- gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed list must have num_envs={n} entries, got {len(seeds)}")
+        seeds = self._seeds(seed)
         mask = np.ones(n, dtype=bool)
         if options is not None and "reset_mask" in options:
             mask = options["reset_mask"]
             if not isinstance(mask, np.ndarray) or mask.shape != (n,) or mask.dtype != np.bool_:
-                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({n},), got {mask!r}")
+                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({n},), got {show(mask)}")
             if not mask.any():
                 raise ValueError("options['reset_mask'] must select at least one environment")
+        if self._state is None and not mask.all():
+            raise ValueError(f"the first reset() must start all {n} lifetimes: options['reset_mask'] selects some")
         index = np.flatnonzero(mask)
         for i in index:
             if seeds[i] is not None or self._np_randoms[i] is None:
@@ -149,55 +153,40 @@ class XLandVectorEnv(VectorEnv):
         self._begin_lifetimes(index)
         self._autoreset[index] = False
         obs = self._observations(
-            np.full(n, NUM_ACTIONS, dtype=np.int64), np.zeros(n, dtype=np.float32), np.ones(n, dtype=np.int64)
+            np.full(n, self._no_action, dtype=np.int64), np.zeros(n, dtype=np.float32), np.ones(n, dtype=np.int64)
         )
-        if not mask.all():  # worlds left alone keep their last observation
+        if self._last_obs is not None and not mask.all():  # worlds left alone keep their last observation
             for key, value in obs.items():
                 value[~mask] = self._last_obs[key][~mask]
         self._last_obs = obs
-        return {key: value.copy() for key, value in obs.items()}, self._base_infos(mask)
+        values = self._batch.step_infos(np.zeros(n, dtype=bool))
+        infos: dict[str, np.ndarray] = {}
+        for key, value in values.items():
+            infos[key], infos[f"_{key}"] = np.where(mask, value, 0).astype(value.dtype), mask.copy()
+        return {key: value.copy() for key, value in obs.items()}, infos
 
     def step(self, actions):
         if not self._started.all():
             raise RuntimeError("some lifetimes never started: call reset() first")
         n = self.num_envs
-        actions = np.asarray(actions)
-        if actions.shape != (n,) or not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(f"actions must be {n} integer actions of {self.single_action_space}, got {actions!r}")
+        batch = self._batch
+        actions = self._check_actions(actions)
         auto = self._autoreset.copy()
         live = ~auto
-        bad = live & ((actions < 0) | (actions >= NUM_ACTIONS))
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"action {actions[i]!r} of env {i} is outside the action space {self.single_action_space}")
         actions = np.where(live, actions, 0).astype(np.int64)
 
-        reward32, done, success = engine.step(self._state, actions, self.max_episode_steps)
+        reward32, done, success = engine.step(self.state, actions, self.max_episode_steps)
         rewards = np.where(live, reward32.astype(np.float64), 0.0)
-        self._ep_return[live] += rewards[live]
-        self._ep_step[live] += 1
+        batch.record(rewards, live)
         ended = done & live
 
         infos: dict[str, Any] = {}
-        base = {
-            "episode_index": self._episode.copy(),
-            "episode_step": self._ep_step.copy(),
-            "dynamics_id": self._dyn_id.copy(),
-            "switch": self._switch.copy(),
-            "episode_done": ended.copy(),
-        }
-        end_values = None
-        if ended.any():
-            end_values = {
-                "episode_return": np.where(ended, self._ep_return, 0.0),
-                "episode_length": np.where(ended, self._ep_step, 0),
-                "episode_success": success & ended,
-            }
-        terminated = ended & (self._episode + 1 == self.episodes)
+        base = batch.step_infos(ended.copy())
+        end_values = batch.end_infos(ended, success) if ended.any() else None
+        terminated = ended & batch.last()
         next_episode = np.flatnonzero(ended & ~terminated)
         if len(next_episode):
-            self._episode[next_episode] += 1
-            self._start_episodes(next_episode)
+            self._start_episodes(next_episode, batch.advance(next_episode))
         episode_start = np.zeros(n, dtype=np.int64)
         episode_start[next_episode] = 1
 
@@ -213,25 +202,23 @@ class XLandVectorEnv(VectorEnv):
             restart = np.flatnonzero(auto)
         if len(restart):
             self._begin_lifetimes(restart)
-            prev_action[restart] = NUM_ACTIONS
+            prev_action[restart] = self._no_action
             prev_reward[restart] = 0.0
             episode_start[restart] = 1
-            base["episode_index"][restart] = 0
-            base["episode_step"][restart] = 0
-            base["dynamics_id"][restart] = self._dyn_id[restart]
-            base["switch"][restart] = False
-            base["episode_done"][restart] = False
+            fresh = batch.step_infos(np.zeros(n, dtype=bool))  # a reset's info
+            for key, value in base.items():
+                value[restart] = fresh[key][restart]
             if end_values is not None and final is not None:
-                for key in _END_INFO_KEYS:
-                    end_values[key][final] = 0
+                for value in end_values.values():
+                    value[final] = 0
         every = np.ones(n, dtype=bool)
-        for key in _BASE_INFO_KEYS:
-            infos[key], infos[f"_{key}"] = base[key], every.copy()
+        for key, value in base.items():
+            infos[key], infos[f"_{key}"] = value, every.copy()
         if end_values is not None:
             end_mask = ended.copy() if final is None else ended & ~terminated
             if end_mask.any():
-                for key in _END_INFO_KEYS:
-                    infos[key], infos[f"_{key}"] = end_values[key], end_mask.copy()
+                for key, value in end_values.items():
+                    infos[key], infos[f"_{key}"] = value, end_mask.copy()
 
         obs = self._observations(prev_action, prev_reward, episode_start)
         self._last_obs = obs
@@ -245,11 +232,37 @@ class XLandVectorEnv(VectorEnv):
         state = self.state
         return tuple(self._render_one(i, state) for i in range(self.num_envs))
 
-    def close_extras(self, **kwargs: Any) -> None:
-        for world in self.worlds:
-            world.close()
-
     # -- internals -----------------------------------------------------------------------------
+    def _seeds(self, seed: Any) -> list[int | None]:
+        """One seed (or None) per world: ``seed + i``, the list given, or all None."""
+        n = self.num_envs
+        if seed is None:
+            return [None] * n
+        if is_int(seed):
+            first = check_int("seed", seed, minimum=0)
+            return [first + i for i in range(n)]
+        if isinstance(seed, (str, bytes)) or not hasattr(seed, "__len__"):
+            raise TypeError(f"seed must be None, an int or a list of {n} ints or None, got {show(seed)}")
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ValueError(f"seed must be None, an int or a list of {n} ints or None, got {len(seeds)} entries")
+        return [None if s is None else check_int(f"seed[{i}]", s, minimum=0) for i, s in enumerate(seeds)]
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        """``actions`` as an int array of shape ``(num_envs,)`` within the action space (live worlds only)."""
+        n = self.num_envs
+        arr = np.asarray(actions)
+        what = f"{n} integer actions of {self.single_action_space}"
+        if arr.dtype.kind not in "iu":
+            raise TypeError(f"actions must be {what}, got {show(actions)}")
+        if arr.shape != (n,):
+            raise ValueError(f"actions must be {what}, got shape {arr.shape}")
+        bad = ~self._autoreset & ((arr < 0) | (arr >= NUM_ACTIONS))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"action {arr[i]!r} of env {i} is outside the action space {self.single_action_space}")
+        return arr
+
     def _render_one(self, i: int, state: engine.XLandState):
         pos = (int(state.agent_pos[i, 0]), int(state.agent_pos[i, 1]))
         direction = int(state.agent_dir[i])
@@ -259,90 +272,53 @@ class XLandVectorEnv(VectorEnv):
 
     def _begin_lifetimes(self, index: np.ndarray) -> None:
         """Start new lifetimes in worlds ``index`` (as ``LifetimeEnv.reset`` does after seeding)."""
-        for i in index:
-            schedule_rng, dynamics_rng, self._world_rngs[i] = lifetime_streams(self._np_randoms[i])
-            self.worlds[i].begin_lifetime(dynamics_rng)
-            self._plans[i] = LifetimePlan(self.worlds[i], self.schedule.plan(self.episodes, schedule_rng), dynamics_rng)
-        self._episode[index] = 0
-        self._dyn_id[index] = -1  # no previous dynamics: the first episode is never a switch
-        self._start_episodes(index)
+        rulesets = self._batch.begin(index, self._np_randoms)
+        self._start_episodes(index, rulesets)
         self._started[index] = True
 
-    def _start_episodes(self, index: np.ndarray) -> None:
-        """Start the current inner episode of worlds ``index``: dynamics, switch flag, layout."""
+    def _start_episodes(self, index: np.ndarray, rulesets: list[Ruleset]) -> None:
+        """Start an inner episode under ``rulesets`` in worlds ``index``: tables and layouts."""
         height, width = self.layout.height, self.layout.width
         grids = np.empty((len(index), height, width, 2), dtype=np.uint8)
         keys = np.empty((len(index), height * width))
         directions = np.empty(len(index), dtype=np.int64)
-        for j, i in enumerate(index.tolist()):
-            ruleset, dyn_id = self._plans[i].dynamics(int(self._episode[i]))
-            self._switch[i] = self._dyn_id[i] != -1 and dyn_id != self._dyn_id[i]
-            self._dyn_id[i] = dyn_id
+        for j, (i, ruleset) in enumerate(zip(index.tolist(), rulesets)):
             if ruleset is not self._rulesets[i]:
                 self._rulesets[i] = ruleset
                 self._tables.put(i, ruleset)
-            grids[j], keys[j], directions[j] = engine.draw_episode(self.layout, self._world_rngs[i])
-        self._ep_return[index] = 0.0
-        self._ep_step[index] = 0
+            grids[j], keys[j], directions[j] = engine.draw_episode(self.layout, self._batch.lifetime(i).world_rng)
         fresh = engine.reset(grids, *self._tables.take(index), keys, directions)
-        if self._state is None or (len(index) == self.num_envs and np.array_equal(index, np.arange(self.num_envs))):
+        if self._state is None or len(index) == self.num_envs:
             self._state = fresh
         else:
             self._state.assign(index, fresh)
 
     def _observations(self, prev_action: np.ndarray, prev_reward: np.ndarray, episode_start: np.ndarray) -> dict:
-        values = {
-            "obs": engine.observe(self._state, self._offsets),
-            "prev_action": prev_action.astype(np.int64),
-            "prev_reward": prev_reward.astype(np.float32).reshape(-1, 1),
-            "episode_start": episode_start.astype(np.int64),
-        }
-        if self.notify == "flag":
-            values["switch"] = self._switch.astype(np.int64)
-        return {key: values[key] for key in self.single_observation_space.spaces}
-
-    def _base_infos(self, mask: np.ndarray) -> dict[str, np.ndarray]:
-        """The infos of a reset of worlds ``mask`` (keys and masks as gymnasium builds them)."""
-        n = self.num_envs
-        values = {
-            "episode_index": np.zeros(n, dtype=np.int64),
-            "episode_step": np.zeros(n, dtype=np.int64),
-            "dynamics_id": np.where(mask, self._dyn_id, 0),
-            "switch": np.zeros(n, dtype=bool),
-            "episode_done": np.zeros(n, dtype=bool),
-        }
-        infos: dict[str, np.ndarray] = {}
-        for key in _BASE_INFO_KEYS:
-            infos[key], infos[f"_{key}"] = values[key], mask.copy()
-        return infos
+        return self.protocol.observation(
+            engine.observe(self.state, self._offsets),
+            prev_action.astype(np.int64),
+            prev_reward.astype(np.float32).reshape(-1, 1),
+            episode_start.astype(np.int64),
+            self._batch.switch.astype(np.int64),
+        )
 
     def _final_obs(self, last_obs: dict, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``final_obs`` as gymnasium's same-step autoreset gives it: one single-env dict per world."""
         out = np.full(self.num_envs, None, dtype=object)
         for i in final:
-            single = {
-                "obs": last_obs["obs"][i],
-                "prev_action": np.int64(last_obs["prev_action"][i]),
-                "prev_reward": last_obs["prev_reward"][i].copy(),
-                "episode_start": int(last_obs["episode_start"][i]),
-            }
-            if self.notify == "flag":
-                single["switch"] = int(last_obs["switch"][i])
-            out[i] = {key: single[key] for key in self.single_observation_space.spaces}
+            out[i] = {key: value[i].copy() if value.ndim > 1 else value[i] for key, value in last_obs.items()}
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[final] = True
         return out, mask
 
-    def _final_info(self, base: dict, end_values: dict, final: np.ndarray) -> tuple[dict, np.ndarray]:
+    def _final_info(self, base: dict, end_values: dict | None, final: np.ndarray) -> tuple[dict, np.ndarray]:
         """``final_info``: the last step's infos of the worlds ``final``, batched and masked."""
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[final] = True
         info: dict[str, np.ndarray] = {}
-        for key in _BASE_INFO_KEYS:
-            info[key], info[f"_{key}"] = np.where(mask, base[key], 0).astype(base[key].dtype), mask.copy()
-        for key in _END_INFO_KEYS:
-            values = end_values[key]
-            info[key], info[f"_{key}"] = np.where(mask, values, 0).astype(values.dtype), mask.copy()
+        for values in (base, end_values or {}):
+            for key, value in values.items():
+                info[key], info[f"_{key}"] = np.where(mask, value, 0).astype(value.dtype), mask.copy()
         return info, mask
 
 
@@ -355,7 +331,7 @@ class _RulesetTables:
         self.tiles = np.zeros((num_envs, 1, 2), dtype=np.uint8)
         self.counts = np.zeros(num_envs, dtype=np.int64)
 
-    def put(self, i: int, ruleset: Any) -> None:
+    def put(self, i: int, ruleset: Ruleset) -> None:
         """Make world ``i``'s tables those of ``ruleset`` (widening the tables if it needs more)."""
         goal, rules, tiles, counts = engine.stack_rulesets([ruleset])
         if rules.shape[1] > self.rules.shape[1]:

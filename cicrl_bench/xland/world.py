@@ -1,7 +1,11 @@
-"""XLand-NS as a :class:`~cicrl_bench.domain.Domain`: one engine world whose ruleset the lifetime sets.
+"""XLand-NS as a domain: :class:`XLandSource` (rulesets and spaces) and :class:`XLandWorld` (one world).
 
-Episodes start with :func:`.engine.reset` (so placement is the batched engine's) and are stepped by
-:class:`.scalar.ScalarWorld`, the engine's exact single-world counterpart in plain Python.
+:class:`XLandSource` defines every XLand-NS option once (``XLandEnv``, ``XLandVectorEnv`` and
+``XLandWorld`` take exactly its keyword arguments) and makes the rulesets schedules ask for; the
+natively batched vector env needs nothing more. :class:`XLandWorld` adds one world that plays
+inner episodes: they start with :func:`.engine.reset` (so placement is the batched engine's) and
+are stepped by :class:`.scalar.ScalarWorld`, the engine's exact single-world counterpart in plain
+Python.
 """
 
 from __future__ import annotations
@@ -12,11 +16,13 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from ..domain import Domain
+from .._checks import check_choice, check_int, check_optional_int, show
+from ..domain import Domain, DynamicsSource
+from ..schedules import PLAIN
 from . import engine
 from .constants import NUM_ACTIONS, NUM_COLORS, NUM_TILES
 from .generator import PRESET_BY_DEPTH, PRESETS, sample_ruleset
-from .layouts import get_layout
+from .layouts import LAYOUT_NAMES, get_layout
 from .render import render_ansi, render_rgb
 from .ruleset import Ruleset, random_color_permutation
 from .scalar import ScalarWorld
@@ -25,21 +31,18 @@ from .splits import load_test_split, test_uids
 SPLITS = ("train", "test")
 
 
-def _check_positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive int, got {value!r}")
-    return int(value)
+class XLandSource(DynamicsSource):
+    """The rulesets of XLand-NS lifetimes, and the spaces and limits of their worlds.
 
-
-class XLandWorld(Domain):
-    """XLand-MiniGrid-style world of :mod:`cicrl_bench.xland.engine`, ruleset = dynamics.
+    Options (keyword-only; every XLand-NS env takes them):
 
     * ``preset``: ruleset difficulty, one of ``generator.PRESETS`` ("trivial", "small", "medium",
       "high": chain depth 0..3);
     * ``split``: "train" samples procedural rulesets, never one of the shipped test rulesets;
       "test" draws uniformly from the shipped test set of the preset;
     * ``layout``: a room layout name of :mod:`cicrl_bench.xland.layouts` ("R1" = 9x9 one room);
-    * ``view_size``: side of the egocentric view (odd, >= 3);
+    * ``view_size``: side of the egocentric view (odd, from 3 to ``2·max(H, W) − 1``, the view that
+      shows the whole map from anywhere);
     * ``max_steps``: inner-episode step limit (default ``3 * H * W``);
     * ``pool``: optional rulesets to draw from uniformly instead of the split (depth schedules
       are then unavailable).
@@ -60,24 +63,27 @@ class XLandWorld(Domain):
         max_steps: int | None = None,
         pool: Sequence[Ruleset] | None = None,
     ):
-        if preset not in PRESETS:
-            raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
-        if split not in SPLITS:
-            raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
-        self.preset = preset
-        self.split = split
-        self.layout = get_layout(layout)
-        self.view_size = view_size
-        cells = self.layout.height * self.layout.width
-        self.max_episode_steps = 3 * cells if max_steps is None else _check_positive_int("max_steps", max_steps)
-        self._world = ScalarWorld(self.layout.height, self.layout.width, view_size, self.max_episode_steps)
+        self.preset = check_choice("preset", preset, tuple(PRESETS))
+        self.split = check_choice("split", split, SPLITS)
+        self.layout = get_layout(check_choice("layout", layout, LAYOUT_NAMES))
+        height, width = self.layout.height, self.layout.width
+        widest = 2 * max(height, width) - 1
+        self.view_size = check_int("view_size", view_size, minimum=3, maximum=widest)
+        if self.view_size % 2 == 0:
+            raise ValueError(f"view_size must be an odd int >= 3 and <= {widest}, got {show(view_size)}")
+        steps = check_optional_int("max_steps", max_steps, minimum=1)
+        self.max_episode_steps = 3 * height * width if steps is None else steps
         if pool is not None:
+            if isinstance(pool, (str, bytes)) or not isinstance(pool, Sequence):
+                raise TypeError(f"pool must be a sequence of Ruleset, got {show(pool)}")
             pool = tuple(pool)
             if not pool or not all(isinstance(rs, Ruleset) for rs in pool):
-                raise ValueError(f"pool must be a non-empty sequence of Ruleset, got {pool!r}")
+                raise ValueError(f"pool must be a non-empty sequence of Ruleset, got {show(pool)}")
         self.pool = pool
+        kinds = PLAIN | {frozenset({"cosmetic"})}
+        self.phase_params = kinds if pool is not None else kinds | {frozenset({"depth"})}
 
-        high = np.empty((view_size, view_size, 2), dtype=np.uint8)
+        high = np.empty((self.view_size, self.view_size, 2), dtype=np.uint8)
         high[..., 0] = NUM_TILES - 1
         high[..., 1] = NUM_COLORS - 1
         self.observation_space = spaces.Box(0, high, dtype=np.uint8)
@@ -86,10 +92,7 @@ class XLandWorld(Domain):
 
         self._base_seed: int | None = None
         self._base: Ruleset | None = None
-        self._ruleset: Ruleset | None = None
-        self._tables: tuple[np.ndarray, ...] = ()
 
-    # -- dynamics ------------------------------------------------------------------------------
     def begin_lifetime(self, rng: np.random.Generator) -> None:
         """Fix the seed of this lifetime's base ruleset (made only if a cosmetic phase needs it)."""
         self._base_seed = int(rng.integers(0, 2**63))
@@ -116,9 +119,7 @@ class XLandWorld(Domain):
             if self.pool is not None:
                 raise ValueError("depth params need procedural or test-split rulesets, not a pool")
             return self._new_ruleset(PRESET_BY_DEPTH[depth], rng)
-        k = params["cosmetic"]
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
-            raise ValueError(f"cosmetic must be a non-negative int, got {k!r}")
+        k = check_int("cosmetic", params["cosmetic"], minimum=0)
         if self._base_seed is None:
             raise RuntimeError("cosmetic dynamics need begin_lifetime() first")
         if self._base is None:
@@ -136,26 +137,42 @@ class XLandWorld(Domain):
     def dynamics_id(self, dynamics: Ruleset) -> int:
         return dynamics.uid
 
+
+class XLandWorld(XLandSource, Domain):
+    """One XLand-MiniGrid-style world of :mod:`cicrl_bench.xland.engine`, ruleset = dynamics.
+
+    Takes the options of :class:`XLandSource`; the world itself is made at the first
+    :meth:`reset_world`.
+    """
+
+    _world: ScalarWorld | None = None
+    _ruleset: Ruleset | None = None
+    _tables: tuple[np.ndarray, ...] = ()
+
     # -- episodes ------------------------------------------------------------------------------
     def reset_world(self, dynamics: Ruleset, rng: np.random.Generator) -> np.ndarray:
+        world = self._world
+        if world is None:
+            height, width = self.layout.height, self.layout.width
+            world = self._world = ScalarWorld(height, width, self.view_size, self.max_episode_steps)
         grid, keys, direction = engine.draw_episode(self.layout, rng)
         if dynamics is not self._ruleset:  # rulesets are immutable: their tables can be kept
             self._tables = engine.stack_rulesets([dynamics])
         goals, rules, tiles, counts = self._tables
-        self._world.load(engine.reset(grid[None], goals, rules, tiles, counts, keys[None], np.array([direction])))
+        world.load(engine.reset(grid[None], goals, rules, tiles, counts, keys[None], np.array([direction])))
         self._ruleset = dynamics
-        return self._world.observe()
+        return world.observe()
 
     def step_world(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._ruleset is None:
-            raise RuntimeError("step_world() before reset_world()")
         world = self._world
+        if world is None:
+            raise RuntimeError("step_world() before reset_world()")
         reward, done, success = world.step(int(action))
         return world.observe(), reward, done, success, {}
 
     # -- read-only accessors -------------------------------------------------------------------
     def _require_world(self) -> ScalarWorld:
-        if self._ruleset is None:
+        if self._world is None:
             raise RuntimeError("no world yet: reset_world() first")
         return self._world
 
