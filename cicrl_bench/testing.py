@@ -83,12 +83,16 @@ def check_lifetime_env(
     episodes = getattr(env.unwrapped, "episodes", None)
     traces = []
     for k in range(lifetimes):
-        trace = _play(env, seed + k, _sampler(env, seed + k), max_steps)
-        _check_trace(env, trace, episodes, f"lifetime of seed {seed + k}")
+        trace, error = _play(env, seed + k, _sampler(env, seed + k), max_steps)
+        _check_trace(env, trace, episodes, f"lifetime of seed {seed + k}")  # a broken rule explains an error best
+        if error:
+            raise error
         traces.append(trace)
     actions = [step.action for step in traces[0][1:]]
-    again = _play(env, seed, iter(actions), len(actions))
+    again, error = _play(env, seed, iter(actions), len(actions))
     _compare(traces[0], again, f"reset(seed={seed}) again with the same actions")
+    if error:
+        raise error
     if copies:
         _check_copies(env, seed, traces[0])
 
@@ -135,24 +139,30 @@ def _sampler(env: Any, seed: int):
         yield space.sample()
 
 
-def _play(env: Any, seed: int, actions, max_steps: int) -> list[_Step]:
+def _play(env: Any, seed: int, actions, max_steps: int) -> tuple[list[_Step], LifetimeProtocolError | None]:
+    """The lifetime ``reset(seed=seed)`` starts, played with ``actions``, and what stopped it early (if anything)."""
     obs, info = env.reset(seed=seed)
-    trace = [_Step(None, obs, None, None, None, info)]
-    return trace + _continue(env, actions, max_steps, f"lifetime of seed {seed}")
+    rest, error = _continue(env, actions, max_steps, f"lifetime of seed {seed}")
+    return [_Step(None, obs, None, None, None, info), *rest], error
 
 
-def _continue(env: Any, actions, max_steps: int, where: str) -> list[_Step]:
-    """Step ``env`` with ``actions`` until its lifetime ends (at most ``max_steps`` steps)."""
-    trace = []
+def _continue(env: Any, actions, max_steps: int, where: str) -> tuple[list[_Step], LifetimeProtocolError | None]:
+    """Step ``env`` with ``actions`` until its lifetime ends (at most ``max_steps`` steps); an
+    exception of ``env.step``, or no end, comes back as the error."""
+    trace: list[_Step] = []
     for action in actions:
-        obs, reward, terminated, truncated, info = env.step(action)
+        try:
+            obs, reward, terminated, truncated, info = env.step(action)
+        except Exception as err:
+            failure = _fail(f"{where}: step {len(trace) + 1} raised {type(err).__name__}: {err}")
+            failure.__cause__ = err
+            return trace, failure
         trace.append(_Step(action, obs, reward, terminated, truncated, info))
         if terminated or truncated or len(trace) == max_steps:
             break
-    last = trace[-1] if trace else None
-    if last is None or not (last.terminated or last.truncated):
-        raise _fail(f"{where}: the lifetime did not end within {max_steps} steps")
-    return trace
+    if not trace or not (trace[-1].terminated or trace[-1].truncated):
+        return trace, _fail(f"{where}: the lifetime did not end within {max_steps} steps")
+    return trace, None
 
 
 # -- the rules ------------------------------------------------------------------------------------
@@ -307,13 +317,10 @@ def _check_copies(env: Any, seed: int, trace: list[_Step]) -> None:
         env.step(action)
     for t, how, twin in made:
         where = f"a copy by {how} after step {t} of the lifetime of seed {seed}"
-        try:
-            rest = _continue(twin, iter(actions[t:]), len(actions) - t, where)
-        except LifetimeProtocolError:
-            raise
-        except Exception as err:  # a copy that cannot even step is a broken copy
-            raise _fail(f"{where} raised {type(err).__name__}: {err}") from err
-        _compare(trace[t + 1 :], rest, where, first=t + 1)
+        rest, error = _continue(twin, iter(actions[t:]), len(actions) - t, where)
+        _compare(trace[t + 1 : t + 1 + len(rest)], rest, where, first=t + 1)
+        if error:
+            raise error
 
 
 def _pickled(env: Any) -> Any:
@@ -321,13 +328,13 @@ def _pickled(env: Any) -> Any:
 
 
 def _compare(expected: list[_Step], got: list[_Step], what: str, first: int = 0) -> None:
-    if len(expected) != len(got):
-        raise _fail(f"{what}: the lifetime lasted {len(got)} steps instead of {len(expected)}")
     for t, (a, b) in enumerate(zip(expected, got), start=first):
         for field in ("obs", "reward", "terminated", "truncated", "info"):
             where = _difference(getattr(a, field), getattr(b, field), field)
             if where:
                 raise _fail(f"{what}: not the same lifetime; at step {t} {where}")
+    if len(expected) != len(got):
+        raise _fail(f"{what}: the lifetime lasted {len(got)} steps instead of {len(expected)}")
 
 
 def _difference(a: Any, b: Any, path: str) -> str | None:

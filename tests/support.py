@@ -7,7 +7,11 @@ this folder on the path of every worker and registers the package's IDs.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import itertools
+import json
+import signal
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +23,10 @@ from cicrl_bench.lifetime import LifetimeEnv
 
 class ToyDomain(Domain):
     """Dynamics = which of ``arms`` pays; an inner episode lasts ``length`` steps."""
+
+    phase_params = frozenset(
+        {frozenset(), frozenset({"depth"}), frozenset({"cosmetic"}), frozenset({"alpha", "regime"})}
+    )
 
     def __init__(self, arms: int = 4, length: int = 3):
         self.observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
@@ -52,6 +60,33 @@ class ToyDomain(Domain):
         reward = float(action == self.good)
         done = reward > 0 or self.t >= self.max_episode_steps
         return np.array([self.t / self.max_episode_steps], dtype=np.float32), reward, done, reward > 0, {}
+
+
+class ToyBoxDomain(Domain):
+    """Continuous actions in ``[-1, 1]^2``: the dynamics are a target point; reward ``-|a - target|``."""
+
+    def __init__(self, length: int = 4):
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.reward_range = (-4.0, 0.0)
+        self.max_episode_steps = length
+
+    def make_dynamics(self, params, rng):
+        return tuple(float(v) for v in rng.uniform(-1, 1, size=2).round(3))
+
+    def dynamics_id(self, dynamics):
+        x, y = (round((v + 1) * 1000) for v in dynamics)
+        return x * 10_000 + y
+
+    def reset_world(self, dynamics, rng):
+        self.target = np.array(dynamics, dtype=np.float32)
+        self.t = 0
+        return rng.uniform(-1, 1, size=2).astype(np.float32)
+
+    def step_world(self, action):
+        self.t += 1
+        reward = -float(np.abs(action - self.target).sum())
+        return np.clip(action, -1, 1).astype(np.float32), reward, self.t >= self.max_episode_steps, False, {}
 
 
 TINY_ID = "CICRLTest/Tiny-v0"
@@ -135,3 +170,36 @@ def gaps(ks):
             out.append(run)
             run = 1
     return out
+
+
+@contextlib.contextmanager
+def hang_guard(seconds: float):
+    """Turn a hang into a failure: ``TimeoutError`` if the block runs longer than ``seconds`` (POSIX)."""
+
+    def expire(signum, frame):
+        raise TimeoutError(f"still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def lifetime_digest(env_id: str, seed: int, kwargs: dict, max_steps: int = 600) -> str:
+    """A hash of the observations, rewards and infos of (the start of) one lifetime."""
+    env = gym.make(env_id, **kwargs)
+    env.action_space.seed(seed)
+    h = hashlib.sha256()
+    obs, info = env.reset(seed=seed)
+    for _ in range(max_steps):
+        for key in sorted(obs):
+            h.update(np.ascontiguousarray(obs[key]).tobytes())
+        h.update(json.dumps(info, sort_keys=True, default=str).encode())
+        obs, reward, terminated, _truncated, info = env.step(env.action_space.sample())
+        h.update(np.float64(reward).tobytes())
+        if terminated:
+            break
+    return h.hexdigest()

@@ -1,13 +1,16 @@
 """The lifetime protocol: inner episodes, infos, in-context inputs, termination, seeding."""
 
+import copy
 import itertools
+import pickle
 
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from support import ToyDomain
+from support import TinyDomain, ToyBoxDomain, ToyDomain, hang_guard
 
-from cicrl_bench.lifetime import LifetimeEnv
+from cicrl_bench.lifetime import END_INFO_KEYS, STEP_INFO_KEYS, DynamicsCollisionError, LifetimeEnv
+from cicrl_bench.schedules import SCHEDULE_NAMES, ContinuousDrift
 
 
 def run_lifetime(env, seed, policy=None):
@@ -126,3 +129,159 @@ def test_bad_actions_and_arguments_raise_clear_errors():
         LifetimeEnv(ToyDomain(), notify="loud")
     with pytest.raises(ValueError, match="unknown schedule 'sometimes'"):
         LifetimeEnv(ToyDomain(), schedule="sometimes")
+
+
+def test_a_phase_without_new_dynamics_raises_a_clear_error():
+    # 2 arms cannot give 3 phases 3 different dynamics: the plan says so instead of repeating one
+    env = LifetimeEnv(ToyDomain(arms=2), episodes=3, schedule="dr")
+    with pytest.raises(DynamicsCollisionError) as caught:
+        for seed in range(5):
+            run_lifetime(env, seed)
+    message = str(caught.value)
+    assert "ToyDomain" in message and "DomainRandomization()" in message and "ab_loop" in message
+    ids = [s[3]["dynamics_id"] for s in run_lifetime(LifetimeEnv(ToyDomain(arms=2), episodes=8, schedule="ab_loop"), 0)]
+    assert len(set(ids)) == 2  # two alternating dynamics fit two arms
+
+
+def test_a_schedule_the_domain_cannot_make_dynamics_for_fails_at_construction():
+    with pytest.raises(
+        ValueError, match=r"schedule 'depth' does not fit TinyDomain.*schedules that fit: static, fixed"
+    ):
+        LifetimeEnv(TinyDomain(), schedule="depth")
+    with pytest.raises(ValueError, match="alpha and regime"):
+        LifetimeEnv(TinyDomain(), schedule=ContinuousDrift("sinus"))
+    LifetimeEnv(ToyDomain(), schedule="sinus")  # ToyDomain makes drift dynamics
+
+
+@pytest.mark.parametrize("name", SCHEDULE_NAMES)
+def test_a_huge_lifetime_starts_at_once(name):
+    env = LifetimeEnv(ToyDomain(arms=10**6), episodes=10**12, schedule=name)
+    with hang_guard(20):
+        env.reset(seed=0)
+        for _ in range(20):
+            assert not env.step(0)[2]
+    assert env.episodes == 10**12
+
+
+@pytest.mark.parametrize(
+    ("episodes", "error"), [(0, ValueError), (2**63, ValueError), (2.0, TypeError), (True, TypeError)]
+)
+def test_episodes_must_be_a_positive_int64(episodes, error):
+    with pytest.raises(error, match="episodes must be an int >= 1"):
+        LifetimeEnv(ToyDomain(), episodes=episodes)
+
+
+@pytest.mark.parametrize("action", [3, np.int8(3), np.uint64(2), np.array(1), np.array(2, dtype=np.uint16)])
+def test_discrete_actions_accept_ints_and_numpy_integers(action):
+    env = LifetimeEnv(ToyDomain(), episodes=2)
+    env.reset(seed=0)
+    obs, *_ = env.step(action)
+    assert obs["prev_action"] == int(action) and type(obs["prev_action"]) is np.int64
+
+
+@pytest.mark.parametrize(
+    ("action", "error"),
+    [
+        (4, ValueError),
+        (-1, ValueError),
+        (np.int64(2**40), ValueError),
+        (np.timedelta64(1), TypeError),
+        (np.array(1, dtype="m8[s]"), TypeError),
+        (True, TypeError),
+        (np.bool_(False), TypeError),
+        (1.0, TypeError),
+        (np.float32(1), TypeError),
+        ("1", TypeError),
+        (None, TypeError),
+        (np.array([1]), TypeError),
+        (1 + 0j, TypeError),
+    ],
+)
+def test_discrete_actions_reject_everything_else_naming_the_action(action, error):
+    env = LifetimeEnv(ToyDomain(), episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(error, match="action must be"):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    "action", [[0.5, -0.5], (1, 0), np.array([0.25, 1.0]), np.array([1, -1], dtype=np.int8), np.float32([0, 0])]
+)
+def test_box_actions_accept_real_arrays_of_the_shape_in_the_box(action):
+    env = LifetimeEnv(ToyBoxDomain(), episodes=2)
+    env.reset(seed=0)
+    obs, *_ = env.step(action)
+    assert obs["prev_action"].dtype == np.float32 and np.array_equal(obs["prev_action"], np.asarray(action, np.float32))
+
+
+def test_box_actions_are_copied_so_later_changes_do_not_reach_the_observation():
+    env = LifetimeEnv(ToyBoxDomain(), episodes=2)
+    env.reset(seed=0)
+    action = np.zeros(2, dtype=np.float32)
+    obs, *_ = env.step(action)
+    action[0] = 1.0
+    assert obs["prev_action"][0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("action", "error"),
+    [
+        (["0.5", "0"], TypeError),
+        ("0.5", TypeError),
+        (np.array([0.5 + 1j, 0]), TypeError),
+        ([0.5 + 0j, 0], TypeError),
+        ({"a": 1}, TypeError),
+        (None, TypeError),
+        (np.array([True, False]), TypeError),
+        (np.array([1, 0], dtype="m8[s]"), TypeError),
+        ([[0.1], [0.2, 0.3]], TypeError),
+        ([0.5], ValueError),
+        ([0.5, 0.5, 0.5], ValueError),
+        ([1.5, 0], ValueError),
+        ([np.nan, 0], ValueError),
+        ([1e300, 0], ValueError),
+    ],
+)
+def test_box_actions_reject_everything_else_naming_the_action(action, error):
+    env = LifetimeEnv(ToyBoxDomain(), episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(error, match="action must"):
+        env.step(action)
+
+
+@pytest.mark.parametrize("domain", [ToyDomain, ToyBoxDomain])
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_copies_taken_anywhere_in_a_lifetime_replay_it_exactly(domain, how):
+    duplicate = copy.deepcopy if how == "deepcopy" else lambda env: pickle.loads(pickle.dumps(env))
+    env = LifetimeEnv(domain(), episodes=6, notify="flag")
+    space = env.action_space
+    space.seed(1)
+    actions = [space.sample() for _ in range(200)]
+    reference = []
+    env.reset(seed=9)
+    copies = {}
+    for t, action in enumerate(actions):
+        if t % 5 == 0:
+            copies[t] = duplicate(env)
+        step = env.step(action)
+        reference.append(step)
+        if step[2]:
+            break
+    for t, twin in copies.items():
+        for action, expected in zip(actions[t:], reference[t:]):
+            got = twin.step(action)
+            assert got[1:] == expected[1:] and all(np.array_equal(got[0][k], expected[0][k]) for k in expected[0])
+
+
+def test_the_observation_entries_are_declared_once_for_both_notify_modes():
+    hidden = LifetimeEnv(ToyDomain(), episodes=2).observation_space
+    flagged = LifetimeEnv(ToyDomain(), episodes=2, notify="flag").observation_space
+    assert set(hidden.spaces) == {"obs", "prev_action", "prev_reward", "episode_start"}
+    assert set(flagged.spaces) == set(hidden.spaces) | {"switch"}
+    assert STEP_INFO_KEYS == ("episode_index", "episode_step", "dynamics_id", "switch", "episode_done")
+    assert END_INFO_KEYS == ("episode_return", "episode_length", "episode_success")
+
+
+def test_a_domain_must_be_a_source_and_a_world():
+    with pytest.raises(TypeError, match="domain must be a Domain"):
+        LifetimeEnv(object())

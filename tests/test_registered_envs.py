@@ -1,8 +1,10 @@
 """Every registered ID: gymnasium and SB3 env checkers, string entry points, determinism across processes."""
 
-import hashlib
+import inspect
 import itertools
 import json
+import os
+import pickle
 import subprocess
 import sys
 
@@ -10,31 +12,21 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from support import gaps
+from support import gaps, lifetime_digest
 
 import cicrl_bench
+from cicrl_bench.lifetime import LifetimeEnv
+from cicrl_bench.testing import check_lifetime_env
+from cicrl_bench.xland import Ruleset, XLandEnv, XLandSource
+from cicrl_bench.xland import constants as C
 
 XLAND_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/XLand")]
 KINETIX_IDS = [i for i in cicrl_bench.ENV_IDS if i.startswith("CICRL/Kinetix")]
 CASES = [(i, {}) for i in XLAND_IDS] + [(i, {"obs_mode": mode}) for i in KINETIX_IDS for mode in ("pixels", "symbolic")]
 SHORT = {"episodes": 3}
-
-
-def lifetime_digest(env_id: str, seed: int, kwargs: dict, max_steps: int = 600) -> str:
-    """A hash of the observations, rewards and infos of (the start of) one lifetime."""
-    env = gym.make(env_id, **kwargs)
-    env.action_space.seed(seed)
-    h = hashlib.sha256()
-    obs, info = env.reset(seed=seed)
-    for _ in range(max_steps):
-        for key in sorted(obs):
-            h.update(np.ascontiguousarray(obs[key]).tobytes())
-        h.update(json.dumps(info, sort_keys=True, default=str).encode())
-        obs, reward, terminated, _truncated, info = env.step(env.action_space.sample())
-        h.update(np.float64(reward).tobytes())
-        if terminated:
-            break
-    return h.hexdigest()
+KIT = {"episodes": 3, "max_steps": 20}  # short inner episodes: the kit plays whole lifetimes
+ALL_IDS = list(cicrl_bench.ENV_IDS)
+HOLD_BALL = Ruleset(goal=(C.GOAL_AGENT_HOLD, C.BALL, C.RED, 0, 0), rules=(), init_tiles=((C.BALL, C.RED),))
 
 
 @pytest.mark.parametrize("env_id,kwargs", CASES, ids=[f"{i}-{k}" for i, k in CASES])
@@ -63,19 +55,83 @@ def test_make_with_module_prefix_needs_no_import():
     assert out.stdout.strip() == "ok"
 
 
-@pytest.mark.parametrize(
-    "env_id,kwargs", [("CICRL/XLand-NS-v0", {}), ("CICRL/Kinetix-NS-v0", {"obs_mode": "symbolic"})]
-)
-def test_same_seed_same_lifetime_across_processes(env_id, kwargs):
-    here = lifetime_digest(env_id, 5, kwargs)
-    assert here == lifetime_digest(env_id, 5, kwargs)
-    assert here != lifetime_digest(env_id, 6, kwargs)
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_same_seed_same_lifetime_for_every_id(env_id):
+    here = lifetime_digest(env_id, 5, SHORT)
+    assert here == lifetime_digest(env_id, 5, SHORT)
+    assert here != lifetime_digest(env_id, 6, SHORT)
+
+
+@pytest.mark.slow
+def test_same_seed_same_lifetime_for_every_id_across_processes_and_hash_seeds():
+    here = {env_id: lifetime_digest(env_id, 5, SHORT) for env_id in ALL_IDS}
     code = (
-        "import sys, json; sys.path.insert(0, 'tests'); from test_registered_envs import lifetime_digest; "
-        f"print(lifetime_digest({env_id!r}, 5, json.loads({json.dumps(kwargs)!r})))"
+        "import json, cicrl_bench, support; "
+        f"print(json.dumps({{i: support.lifetime_digest(i, 5, {SHORT!r}) for i in cicrl_bench.ENV_IDS}}))"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == here
+    for hash_seed in ("0", "4242"):
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+        assert json.loads(out.stdout) == here, f"PYTHONHASHSEED={hash_seed}"
+
+
+@pytest.mark.parametrize("env_id,kwargs", CASES, ids=[f"{i}-{k}" for i, k in CASES])
+def test_every_id_keeps_the_lifetime_protocol(env_id, kwargs):
+    check_lifetime_env(gym.make(env_id, **KIT, **kwargs), copies=False)
+
+
+COPY_GAPS = {
+    "XLand": "ScalarWorld keeps a bytearray and numpy views of it that a copy splits (cicrl_bench/xland/scalar.py)",
+    "Kinetix": "KinetixWorld holds pymunk objects that neither pickle nor deep-copy (cicrl_bench/kinetix)",
+}
+
+
+@pytest.mark.parametrize(
+    "env_id",
+    [pytest.param(i, marks=pytest.mark.xfail(strict=False, reason=COPY_GAPS[i[6:].split("-")[0]])) for i in ALL_IDS],
+)
+def test_copies_of_every_id_replay_its_lifetime_exactly(env_id):
+    kwargs = {"obs_mode": "symbolic"} if env_id in KINETIX_IDS else {}
+    check_lifetime_env(gym.make(env_id, **KIT, **kwargs), lifetimes=1)
+
+
+def test_the_native_vector_env_survives_copies():
+    envs = gym.make_vec("CICRL/XLand-NS-v0", num_envs=3, vectorization_mode="vector_entry_point", **KIT)
+    envs.reset(seed=0)
+    twin = pickle.loads(pickle.dumps(envs))
+    for t in range(50):
+        actions = np.full(3, t % 6)
+        a, b = envs.step(actions), twin.step(actions)
+        assert all(np.array_equal(a[0][k], b[0][k]) for k in a[0]) and np.array_equal(a[1], b[1])
+
+
+def test_schedules_that_do_not_fit_the_domain_fail_at_make_listing_those_that_do():
+    with pytest.raises(ValueError, match=r"schedule 'sinus' does not fit XLandWorld.*fit: static, .*cosmetic$"):
+        gym.make("CICRL/XLand-NS-v0", schedule="sinus")
+    for schedule in ("depth", "cosmetic"):
+        with pytest.raises(ValueError, match=rf"schedule '{schedule}' does not fit KinetixWorld.*sawtooth$"):
+            gym.make("CICRL/Kinetix-NS-v0", schedule=schedule)
+    with pytest.raises(ValueError, match=r"schedule 'depth' does not fit XLandWorld"):
+        gym.make("CICRL/XLand-NS-v0", schedule="depth", pool=[HOLD_BALL])
+
+
+def test_every_xland_option_is_reachable_from_make():
+    env_options = inspect.signature(XLandEnv).parameters
+    for group in (LifetimeEnv.__init__, XLandSource.__init__):
+        for name, param in inspect.signature(group).parameters.items():
+            if param.kind is inspect.Parameter.KEYWORD_ONLY:
+                assert env_options[name].default == param.default, name
+    env = gym.make("CICRL/XLand-NS-v0", pool=[HOLD_BALL], view_size=3, layout="R2", max_steps=7, episodes=4)
+    world = env.unwrapped.domain
+    assert world.pool == (HOLD_BALL,) and world.view_size == 3 and world.layout.name == "R2"
+    assert world.max_episode_steps == 7 and env.unwrapped.episodes == 4
+    env.reset(seed=0)
+    assert env.unwrapped.dynamics is HOLD_BALL
+    envs = gym.make_vec("CICRL/XLand-Static-v0", num_envs=2, vectorization_mode="vector_entry_point", pool=[HOLD_BALL])
+    _, infos = envs.reset(seed=0)
+    assert set(envs.rulesets) == {HOLD_BALL} and set(infos["dynamics_id"].tolist()) == {HOLD_BALL.uid}
+    with pytest.raises(TypeError, match=r"XLandEnv got unexpected keyword argument.*'colour'"):
+        gym.make("CICRL/XLand-NS-v0", colour="red")
 
 
 def test_async_vector_env_rebuilds_envs_from_the_registry():

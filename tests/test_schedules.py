@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from support import gaps
+from support import gaps, hang_guard
 
 from cicrl_bench import schedules as S
 
@@ -101,3 +101,69 @@ def test_bad_schedule_names_and_options_raise():
         S.FixedSwitching(0)
     with pytest.raises(TypeError, match="n must be an int"):
         S.FixedSwitching(2.5)
+
+
+HUGE = 10**12
+
+
+@pytest.mark.parametrize("name", S.SCHEDULE_NAMES)
+def test_plans_are_lazy_so_a_huge_lifetime_plans_at_once(name):
+    schedule = S.make_schedule(name)
+    with hang_guard(20):
+        plan = schedule.plan(HUGE, np.random.default_rng(0))
+        assert len(plan) == HUGE
+        start = plan[:10]
+        assert all(isinstance(p, S.Phase) and 0 <= p.key < plan.key_limit for p in start)
+        if isinstance(schedule, S.IndexedSchedule):  # a function of the episode: any phase at once
+            assert plan[-1] == plan[HUGE - 1] and 0 <= plan[-1].key < plan.key_limit
+    with pytest.raises(IndexError, match="outside a lifetime"):
+        plan[HUGE]
+    with pytest.raises(TypeError, match="plan indices"):
+        plan[1.0]
+
+
+@pytest.mark.parametrize("name", S.SCHEDULE_NAMES)
+def test_lazy_plans_do_not_depend_on_the_order_they_are_read_in(name):
+    schedule = S.make_schedule(name)
+    in_order = list(schedule.plan(60, np.random.default_rng(3)))
+    backwards = schedule.plan(60, np.random.default_rng(3))
+    assert [backwards[j] for j in reversed(range(60))][::-1] == in_order
+    assert schedule.plan(60, np.random.default_rng(3))[10:20] == in_order[10:20]
+    assert all(0 <= p.key < backwards.key_limit for p in in_order)
+
+
+def test_random_phase_lengths_are_drawn_once_each_as_the_plan_is_read():
+    # the plan of the CICRL paper's random switching: one U{1..10} draw per phase, in order
+    rng = np.random.default_rng(5)
+    lengths = [int(rng.integers(1, 11)) for _ in range(40)]
+    expected = [k for k, n in enumerate(lengths) for _ in range(n)][:100]
+    assert keys("random", 100, 5) == expected
+
+
+def test_eras_keep_their_tail_keys_apart_from_the_head_whatever_the_boundary():
+    for boundary in (1, 7, 30):
+        plan = S.fast_then_static(boundary=boundary).plan(40, np.random.default_rng(2))
+        head, tail = {p.key for p in plan[:boundary]}, {p.key for p in plan[boundary:]}
+        assert not head & tail and len(tail) == 1
+
+
+def test_schedules_state_the_phase_params_they_use():
+    plain = frozenset({frozenset()})
+    assert all(S.make_schedule(n).phase_params == plain for n in ("static", "fixed", "random", "dr", "ab_loop"))
+    assert S.make_schedule("depth").phase_params == {frozenset({"depth"})}
+    assert S.make_schedule("cosmetic").phase_params == {frozenset({"cosmetic"})}
+    assert S.make_schedule("sinus").phase_params == {frozenset({"alpha", "regime"})}
+    assert S.Eras(S.Static(), S.DepthIncrease()).phase_params == plain | {frozenset({"depth"})}
+    for name in S.SCHEDULE_NAMES:  # what a plan carries is what the schedule states
+        plan = S.make_schedule(name).plan(30, np.random.default_rng(0))
+        assert {frozenset(p.params_dict()) for p in plan} <= S.make_schedule(name).phase_params
+    assert S.schedules_for(plain) == (
+        "static",
+        "fixed",
+        "random",
+        "ns",
+        "dr",
+        "static_then_fast",
+        "fast_then_static",
+        "ab_loop",
+    )

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import copy
+import inspect
+import pickle
+
 import numpy as np
 import pytest
 from gymnasium.spaces import MultiDiscrete
@@ -119,3 +123,70 @@ def test_render_gives_one_frame_per_world():
     text = XLandVectorEnv(2, render_mode="ansi")
     text.reset(seed=1)
     assert all(frame.endswith("holding: nothing") for frame in text.render())
+
+
+@pytest.mark.parametrize(
+    ("seed", "error", "match"),
+    [
+        (1.5, TypeError, "seed must be None, an int or a list of 2"),
+        ("7", TypeError, "seed must be None"),
+        (-1, ValueError, "seed must be an int >= 0"),
+        ([1, 2, 3], ValueError, "got 3 entries"),
+        ([1, 2.5], TypeError, r"seed\[1\] must be an int"),
+    ],
+)
+def test_bad_seeds_name_the_argument(seed, error, match):
+    env = XLandVectorEnv(2)
+    with pytest.raises(error, match=match):
+        env.reset(seed=seed)
+    env.reset(seed=np.int64(3))
+    env.reset(seed=[None, np.int32(4)])
+
+
+def test_copies_of_the_vector_env_replay_it_exactly():
+    env = XLandVectorEnv(4, episodes=2, max_steps=10, notify="flag", autoreset_mode="SameStep")
+    env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 6, size=(80, 4))
+    copies, reference = {}, []
+    for t, a in enumerate(actions):
+        if t in (0, 9, 10, 33):
+            copies[t] = (copy.deepcopy(env), pickle.loads(pickle.dumps(env)))
+        reference.append(env.step(a))
+    for t, twins in copies.items():
+        for twin in twins:
+            for a, expected in zip(actions[t:], reference[t:]):
+                assert_same(expected, twin.step(a), f"copy from step {t}")
+
+
+def test_the_vector_env_needs_no_single_env_and_no_single_world(monkeypatch):
+    from cicrl_bench.xland import env as env_module
+    from cicrl_bench.xland import world as world_module
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a single env or world was built")
+
+    monkeypatch.setattr(env_module.XLandEnv, "__init__", refuse)
+    monkeypatch.setattr(world_module.XLandWorld, "reset_world", refuse)
+    monkeypatch.setattr(world_module, "ScalarWorld", refuse)
+    env = XLandVectorEnv(3, episodes=2, max_steps=5)
+    env.reset(seed=0)
+    for _ in range(12):
+        env.step(np.zeros(3, dtype=np.int64))
+
+
+def test_options_are_those_of_the_single_env_plus_the_vector_ones():
+    single = inspect.signature(XLandEnv).parameters
+    vector = inspect.signature(XLandVectorEnv).parameters
+    assert list(vector)[:2] == ["num_envs", "autoreset_mode"]
+    assert [(p.name, p.default) for p in list(vector.values())[2:]] == [(p.name, p.default) for p in single.values()]
+    with pytest.raises(TypeError, match=r"XLandVectorEnv got unexpected keyword argument.*'colour'.*preset"):
+        XLandVectorEnv(2, colour="red")
+    with pytest.raises(ValueError, match="schedule 'sinus' does not fit XLandSource"):
+        XLandVectorEnv(2, schedule="sinus")
+
+
+def test_a_partial_first_reset_is_refused():
+    env = XLandVectorEnv(2)
+    with pytest.raises(ValueError, match="first reset"):
+        env.reset(options={"reset_mask": np.array([True, False])})

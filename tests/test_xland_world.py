@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
 from cicrl_bench.xland import constants as C
 from cicrl_bench.xland import splits
 from cicrl_bench.xland.ruleset import Ruleset
-from cicrl_bench.xland.world import XLandWorld
+from cicrl_bench.xland.world import XLandSource, XLandWorld
 
 HOLD_BALL = Ruleset(goal=(C.GOAL_AGENT_HOLD, C.BALL, C.RED, 0, 0), rules=(), init_tiles=((C.BALL, C.RED),))
 
@@ -188,3 +190,31 @@ def test_render_modes():
     assert ("A" + "^>v<"[world.agent_direction]) in text and lines[-1].startswith("holding:")
     with pytest.raises(ValueError, match="human"):
         world.render("human")
+
+
+def test_the_source_alone_gives_spaces_and_rulesets_without_a_world():
+    source = XLandSource(preset="trivial", layout="R4", view_size=7, max_steps=30)
+    assert source.observation_space == XLandWorld(view_size=7).observation_space
+    assert source.max_episode_steps == 30 and source.layout.name == "R4"
+    rng = np.random.default_rng(0)
+    source.begin_lifetime(rng)
+    ruleset = source.make_dynamics({}, rng)
+    assert source.dynamics_id(ruleset) == ruleset.uid and ruleset.depth == 0
+    assert not hasattr(source, "reset_world")
+
+
+def test_the_source_states_which_schedule_phases_it_serves():
+    assert XLandSource().phase_params == {frozenset(), frozenset({"depth"}), frozenset({"cosmetic"})}
+    assert XLandSource(pool=[HOLD_BALL]).phase_params == {frozenset(), frozenset({"cosmetic"})}
+
+
+def test_the_world_takes_exactly_the_source_options():
+    assert inspect.signature(XLandWorld) == inspect.signature(XLandSource)
+    assert list(inspect.signature(XLandSource).parameters) == [
+        "preset",
+        "split",
+        "layout",
+        "view_size",
+        "max_steps",
+        "pool",
+    ]
