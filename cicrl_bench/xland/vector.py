@@ -170,10 +170,9 @@ class XLandVectorEnv(VectorEnv):
             raise RuntimeError("some lifetimes never started: call reset() first")
         n = self.num_envs
         batch = self._batch
-        actions = self._check_actions(actions)
         auto = self._autoreset.copy()
         live = ~auto
-        actions = np.where(live, actions, 0).astype(np.int64)
+        actions = np.where(live, self._check_actions(actions, live), 0).astype(np.int64)
 
         reward32, done, success = engine.step(self.state, actions, self.max_episode_steps)
         rewards = np.where(live, reward32.astype(np.float64), 0.0)
@@ -248,16 +247,17 @@ class XLandVectorEnv(VectorEnv):
             raise ValueError(f"seed must be None, an int or a list of {n} ints or None, got {len(seeds)} entries")
         return [None if s is None else check_int(f"seed[{i}]", s, minimum=0) for i, s in enumerate(seeds)]
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        """``actions`` as an int array of shape ``(num_envs,)`` within the action space (live worlds only)."""
+    def _check_actions(self, actions: Any, live: np.ndarray) -> np.ndarray:
+        """``actions`` as an int array of shape ``(num_envs,)``, within the action space in the worlds ``live``."""
         n = self.num_envs
         arr = np.asarray(actions)
-        what = f"{n} integer actions of {self.single_action_space}"
         if arr.dtype.kind not in "iu":
-            raise TypeError(f"actions must be {what}, got {show(actions)}")
+            raise TypeError(f"actions must be {n} integer actions of {self.single_action_space}, got {show(actions)}")
         if arr.shape != (n,):
-            raise ValueError(f"actions must be {what}, got shape {arr.shape}")
-        bad = ~self._autoreset & ((arr < 0) | (arr >= NUM_ACTIONS))
+            raise ValueError(
+                f"actions must be {n} integer actions of {self.single_action_space}, got shape {arr.shape}"
+            )
+        bad = live & ((arr < 0) | (arr >= NUM_ACTIONS))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise ValueError(f"action {arr[i]!r} of env {i} is outside the action space {self.single_action_space}")
@@ -294,12 +294,13 @@ class XLandVectorEnv(VectorEnv):
             self._state.assign(index, fresh)
 
     def _observations(self, prev_action: np.ndarray, prev_reward: np.ndarray, episode_start: np.ndarray) -> dict:
+        switch = self._batch.switch.astype(np.int64) if self.notify == "flag" else None
         return self.protocol.observation(
             engine.observe(self.state, self._offsets),
             prev_action.astype(np.int64),
             prev_reward.astype(np.float32).reshape(-1, 1),
             episode_start.astype(np.int64),
-            self._batch.switch.astype(np.int64),
+            switch,
         )
 
     def _final_obs(self, last_obs: dict, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
