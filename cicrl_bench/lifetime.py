@@ -154,19 +154,22 @@ class BoxActionCheck:
 
     def __init__(self, space: spaces.Box):
         self.space = space
-        self.shape, self.dtype = space.shape, space.dtype
+        self.shape, self.dtype = space.shape, np.dtype(space.dtype)
         self.bounds = list(zip(space.low.ravel().tolist(), space.high.ravel().tolist()))
 
     def check(self, action: Any) -> np.ndarray:
         """``action`` as a new array of the space's dtype if it is an action of the space; else the error."""
-        fast = type(action) is np.ndarray and action.dtype == self.dtype
-        arr = action.copy() if fast else self._real_array(action)
+        dtype = self.dtype
+        common = type(action) is np.ndarray and action.dtype is dtype  # no type inspection needed
+        arr = action.copy() if common else self._real_array(action)
         if arr.shape != self.shape:
             raise ValueError(f"action must have shape {self.shape} of {self.space}, got shape {arr.shape}")
-        # Python comparisons beat numpy reductions on a handful of values; NaN fails both.
+        # Python comparisons beat numpy reductions on a handful of values; NaN fails both. Checked before
+        # the cast to the space's dtype, so a value too large for it is refused rather than made inf.
         if not all(lo <= v <= hi for (lo, hi), v in zip(self.bounds, arr.ravel().tolist())):
             raise ValueError(f"action must lie in {self.space} (no NaN), got {show(arr.tolist())}")
-        return arr
+        # always a new array: later changes to the caller's array must not reach the observation
+        return arr if common else arr.astype(dtype)
 
     def _real_array(self, action: Any) -> np.ndarray:
         try:
@@ -175,8 +178,7 @@ class BoxActionCheck:
             arr = None
         if arr is None or arr.dtype.kind not in "iuf":
             raise TypeError(f"action must be a real array of shape {self.shape} of {self.space}, got {show(action)}")
-        with np.errstate(over="ignore"):  # too large for the dtype: inf, refused by the bounds
-            return arr.astype(self.dtype)
+        return arr
 
 
 def action_check(space: spaces.Space) -> DiscreteActionCheck | BoxActionCheck:

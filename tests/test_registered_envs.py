@@ -215,3 +215,23 @@ def test_xland_schedules_have_their_switch_statistics_in_the_real_env():
         assert a != b and ids == ([a] * 3 + [b] * 3) * 5
     for ids in switch_gaps_and_ids("CICRL/XLand-NS-v0", 10, split="test"):
         assert gaps(ids) and all(1 <= g <= 10 for g in gaps(ids))
+
+
+@pytest.mark.parametrize(
+    "action",
+    [["0", "0", "0", "0", "0", "0"], np.zeros(6, dtype=complex), [0.5j, 0, 0, 0, 0, 0], {"motor": 0}, "0"],
+    ids=["strings", "complex", "complex-list", "dict", "string"],
+)
+def test_kinetix_refuses_actions_that_are_not_real_arrays(action):
+    env = gym.make("CICRL/Kinetix-NS-v0", obs_mode="symbolic", episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="action must be a real array"):
+        env.unwrapped.step(action)
+
+
+@pytest.mark.parametrize("action", [np.timedelta64(1), np.array(2, dtype="m8[s]"), True, 1.0])
+def test_xland_refuses_actions_that_are_not_integers(action):
+    env = gym.make("CICRL/XLand-NS-v0", episodes=2)
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="action must be an int"):
+        env.unwrapped.step(action)
