@@ -197,14 +197,16 @@ class _ErasPlan(Plan):
     def __init__(self, head: Plan, tail: Plan):
         super().__init__(len(head) + len(tail), head.key_limit + tail.key_limit)
         self._head, self._tail = head, tail
+        self._head_drawn = False
 
     def _phase(self, episode: int) -> Phase:
         head = self._head
-        if episode < len(head):
-            return head[episode]
-        # both eras draw from one generator: the head draws all it ever will before the tail starts
-        head[-1]
-        phase = self._tail[episode - len(head)]
+        if episode < head.episodes:
+            return head._phase(episode)
+        if not self._head_drawn:  # both eras draw from one generator: the head draws all it will first
+            head._phase(head.episodes - 1)
+            self._head_drawn = True
+        phase = self._tail._phase(episode - head.episodes)
         return Phase(phase.key + head.key_limit, phase.params)
 
 
