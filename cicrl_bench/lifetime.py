@@ -37,23 +37,23 @@ long ``dr`` lifetime on a finite test set) can therefore run out of them, and ne
 so by chance.
 
 The pieces here are shared by :class:`LifetimeEnv` (one lifetime, plain Python values) and native
-vector envs (:class:`LifetimeBatch`, arrays): :class:`LifetimeProtocol` (options, spaces, action
-checks, observation entries), :class:`Lifetime` (streams, plan, dynamics and the switch rule),
-:func:`step_info` / :func:`end_info` (the info entries).
+vector envs (:class:`LifetimeBatch`, arrays): :class:`LifetimeProtocol` (options, spaces, the
+action check of :mod:`cicrl_bench.actions`, observation entries), :class:`Lifetime` (streams,
+plan, dynamics and the switch rule), :func:`step_info` / :func:`end_info` (the info entries).
 """
 
 from __future__ import annotations
 
 import copy
-import inspect
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any, TypeVar
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._checks import check_choice, check_int, is_int, show
+from ._checks import check_choice, check_int, show
+from .actions import action_check
 from .domain import Domain, DynamicsSource, World
 from .schedules import MAX_EPISODES, Phase, Plan, Schedule, describe_params, make_schedule, schedules_for
 
@@ -61,8 +61,6 @@ NOTIFY_MODES = ("hidden", "flag")
 
 #: How often a new phase may redraw dynamics that collide with another phase's dynamics.
 MAX_DYNAMICS_DRAWS = 64
-
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 class DynamicsCollisionError(RuntimeError):
@@ -116,80 +114,6 @@ def prev_action_space(action_space: spaces.Space) -> spaces.Space:
     raise TypeError(f"action_space must be Discrete or Box, got {show(action_space)}")
 
 
-class DiscreteActionCheck:
-    """:meth:`check` accepts exactly the actions of a ``Discrete`` space: ints and numpy integer
-    scalars or 0-d integer arrays in range, returned as ``np.int64``; ``TypeError`` (other types) or
-    ``ValueError`` (out of range) naming ``action`` otherwise."""
-
-    __slots__ = ("high", "low", "space")
-
-    def __init__(self, space: spaces.Discrete):
-        self.space = space
-        self.low, self.high = int(space.start), int(space.start + space.n)
-
-    def check(self, action: Any) -> np.int64:
-        """``action`` as an ``np.int64`` if it is an action of the space; else the error."""
-        if type(action) is not int:  # the common case skips the type inspection below
-            action = self._integer(action)
-        if not self.low <= action < self.high:
-            raise ValueError(f"action must be an int in [{self.low}, {self.high}) of {self.space}, got {show(action)}")
-        return np.int64(action)
-
-    def _integer(self, action: Any) -> int:
-        if isinstance(action, np.ndarray):
-            if action.ndim == 0 and action.dtype.kind in "iu":
-                return int(action)
-        elif is_int(action):
-            return int(action)
-        raise TypeError(f"action must be an int of {self.space}, got {show(action)}")
-
-
-class BoxActionCheck:
-    """:meth:`check` accepts exactly the actions of a ``Box`` space: real (int or float) arrays of
-    its shape within its bounds, returned as a new array of its dtype; ``TypeError`` (strings,
-    complex, booleans, objects) or ``ValueError`` (wrong shape, outside the box, NaN) naming
-    ``action`` otherwise."""
-
-    __slots__ = ("bounds", "dtype", "shape", "space")
-
-    def __init__(self, space: spaces.Box):
-        self.space = space
-        self.shape, self.dtype = space.shape, np.dtype(space.dtype)
-        self.bounds = list(zip(space.low.ravel().tolist(), space.high.ravel().tolist()))
-
-    def check(self, action: Any) -> np.ndarray:
-        """``action`` as a new array of the space's dtype if it is an action of the space; else the error."""
-        dtype = self.dtype
-        common = type(action) is np.ndarray and action.dtype is dtype  # no type inspection needed
-        arr = action.copy() if common else self._real_array(action)
-        if arr.shape != self.shape:
-            raise ValueError(f"action must have shape {self.shape} of {self.space}, got shape {arr.shape}")
-        # Python comparisons beat numpy reductions on a handful of values; NaN fails both. Checked before
-        # the cast to the space's dtype, so a value too large for it is refused rather than made inf.
-        if not all(lo <= v <= hi for (lo, hi), v in zip(self.bounds, arr.ravel().tolist())):
-            raise ValueError(f"action must lie in {self.space} (no NaN), got {show(arr.tolist())}")
-        # always a new array: later changes to the caller's array must not reach the observation
-        return arr if common else arr.astype(dtype)
-
-    def _real_array(self, action: Any) -> np.ndarray:
-        try:
-            arr = np.asarray(action)
-        except (TypeError, ValueError):  # ragged nesting
-            arr = None
-        if arr is None or arr.dtype.kind not in "iuf":
-            raise TypeError(f"action must be a real array of shape {self.shape} of {self.space}, got {show(action)}")
-        return arr
-
-
-def action_check(space: spaces.Space) -> DiscreteActionCheck | BoxActionCheck:
-    """The validator of single actions of ``space`` (picklable; its ``check`` method does the work)."""
-    if isinstance(space, spaces.Discrete):
-        return DiscreteActionCheck(space)
-    if isinstance(space, spaces.Box):
-        return BoxActionCheck(space)
-    raise TypeError(f"action_space must be Discrete or Box, got {show(space)}")
-
-
 def check_render_mode(render_mode: Any, render_modes: Sequence[str]) -> str | None:
     """``render_mode`` itself if it is None or one of ``render_modes``."""
     return None if render_mode is None else check_choice("render_mode", render_mode, tuple(render_modes))
@@ -223,10 +147,9 @@ class LifetimePlan:
         """Dynamics and dynamics id in force in inner episode ``episode`` (made on first use)."""
         phase = self.phases[episode]
         slot = (phase.key, phase.params)
-        made = self._made.get(slot)
-        if made is None:
-            made = self._made[slot] = self._make(phase, episode)
-        return made, self._key_ids[phase.key]
+        if slot not in self._made:
+            self._made[slot] = self._make(phase, episode)
+        return self._made[slot], self._key_ids[phase.key]
 
     def _make(self, phase: Phase, episode: int) -> Any:
         params = phase.params_dict()
@@ -333,40 +256,6 @@ class LifetimeProtocol:
             "prev_reward": prev_reward,
             "episode_start": episode_start,
         }
-
-
-class OptionGroups:
-    """Keyword options an env forwards, defined once each: by the keyword-only parameters (with their
-    defaults) of the callables that use them, e.g. ``LifetimeEnv.__init__`` and a source's ``__init__``."""
-
-    def __init__(self, owner: str, *groups: Callable[..., Any]):
-        self.owner = owner
-        self.groups = [
-            tuple(p for p in inspect.signature(g).parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY)
-            for g in groups
-        ]
-        self.names = tuple(p.name for group in self.groups for p in group)
-        if len(set(self.names)) != len(self.names):
-            raise ValueError(f"{owner}: option groups share names: {self.names}")
-
-    def split(self, options: Mapping[str, Any]) -> list[dict[str, Any]]:
-        """``options`` divided among the groups, each group's defaults filled in; ``TypeError`` for unknown names."""
-        unknown = sorted(set(options) - set(self.names))
-        if unknown:
-            raise TypeError(
-                f"{self.owner} got unexpected keyword argument(s) {', '.join(map(repr, unknown))}; "
-                f"its options are: {', '.join(self.names)}"
-            )
-        return [
-            {p.name: options.get(p.name, p.default) for p in group if p.name in options or p.default is not p.empty}
-            for group in self.groups
-        ]
-
-    def signature(self, init: F) -> F:
-        """Decorate ``init(self, ..., **options)``: its signature then lists every option it forwards."""
-        own = [p for p in inspect.signature(init).parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
-        init.__signature__ = inspect.Signature([*own, *(p for group in self.groups for p in group)])  # type: ignore[attr-defined]
-        return init
 
 
 class LifetimeEnv(gym.Env):

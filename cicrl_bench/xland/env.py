@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..lifetime import LifetimeEnv, OptionGroups
+from ..lifetime import LifetimeEnv
+from ..options import OptionGroups
 from .world import XLandSource, XLandWorld
 
 _OPTIONS = OptionGroups("XLandEnv", LifetimeEnv.__init__, XLandSource.__init__)

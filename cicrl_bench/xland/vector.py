@@ -24,15 +24,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .._checks import check_int, is_int, show
-from ..lifetime import (
-    LifetimeBatch,
-    LifetimeEnv,
-    LifetimePlan,
-    LifetimeProtocol,
-    OptionGroups,
-    check_render_mode,
-    no_action,
-)
+from ..lifetime import LifetimeBatch, LifetimeEnv, LifetimePlan, LifetimeProtocol, check_render_mode, no_action
+from ..options import OptionGroups
 from . import engine
 from .constants import GOAL_LEN, NUM_ACTIONS, RULE_LEN
 from .env import XLandEnv
