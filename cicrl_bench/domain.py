@@ -12,6 +12,33 @@ A :class:`Domain` is both in one object; it is what :class:`~cicrl_bench.lifetim
 drives. The lifetime owns everything else: the episode counter, the schedule, the in-context inputs
 (previous action / reward, episode start), the infos and the gymnasium termination signals. One
 lifetime implementation therefore serves every domain.
+
+A new non-stationary domain is a :class:`Domain` subclass; :class:`~cicrl_bench.lifetime.LifetimeEnv`
+turns it into a gymnasium env, and :func:`cicrl_bench.testing.check_lifetime_env` checks the result::
+
+    class Bandit(Domain):  # dynamics: the arm that pays; an inner episode is one pull
+        def __init__(self, arms=10):
+            self.observation_space = spaces.Box(0.0, 1.0, (1,), np.float32)
+            self.action_space = spaces.Discrete(arms)
+            self.reward_range = (0.0, 1.0)
+            self.max_episode_steps = 1
+
+        def make_dynamics(self, params, rng):
+            return int(rng.integers(self.action_space.n))
+
+        def dynamics_id(self, dynamics):
+            return dynamics
+
+        def reset_world(self, dynamics, rng):
+            self.arm = dynamics
+            return np.zeros(1, np.float32)
+
+        def step_world(self, action):
+            paid = int(action) == self.arm
+            return np.zeros(1, np.float32), float(paid), True, paid, {}
+
+    env = LifetimeEnv(Bandit(), episodes=20, schedule="random")
+    check_lifetime_env(env)
 """
 
 from __future__ import annotations

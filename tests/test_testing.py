@@ -199,3 +199,13 @@ def test_bad_arguments_of_the_kit():
         check_lifetime_env(good_env(), lifetimes=0)
     with pytest.raises(TypeError, match="copies must be a bool"):
         check_lifetime_env(good_env(), copies="yes")
+
+
+def test_the_new_domain_example_of_the_domain_docs_runs_and_passes_the_kit():
+    import cicrl_bench
+    from cicrl_bench import domain
+
+    example = domain.__doc__.split("::\n\n", 1)[1]
+    code = "\n".join(line[4:] for line in example.splitlines())
+    namespace = {"np": np, "spaces": spaces, **{name: getattr(cicrl_bench, name) for name in ("Domain", "LifetimeEnv")}}
+    exec(code, {**namespace, "check_lifetime_env": check_lifetime_env})

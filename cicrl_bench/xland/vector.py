@@ -45,6 +45,13 @@ class XLandVectorEnv(VectorEnv):
     The vectorised form of :class:`~cicrl_bench.xland.env.XLandEnv`: the same lifetimes, spaces,
     rewards and infos (see its docstring), batched as gymnasium's vector envs batch them.
 
+    ## Action Space
+    ``MultiDiscrete([6] * num_envs)``; ``single_action_space`` is ``XLandEnv``'s ``Discrete(6)``.
+
+    ## Observation Space
+    ``XLandEnv``'s ``Dict`` with every entry batched along a first axis of ``num_envs``; infos are
+    arrays of ``num_envs`` values, each with its ``_key`` mask.
+
     ## Arguments
     ``num_envs`` (1), ``autoreset_mode`` (an ``AutoresetMode`` or its value: ``"NextStep"``,
     gymnasium's default, or ``"SameStep"``), and every option of ``XLandEnv``. The modes are
