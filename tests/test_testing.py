@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+import types
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -201,11 +204,14 @@ def test_bad_arguments_of_the_kit():
         check_lifetime_env(good_env(), copies="yes")
 
 
-def test_the_new_domain_example_of_the_domain_docs_runs_and_passes_the_kit():
+def test_the_new_domain_example_of_the_domain_docs_runs_and_passes_the_kit(monkeypatch):
     import cicrl_bench
     from cicrl_bench import domain
 
     example = domain.__doc__.split("::\n\n", 1)[1]
     code = "\n".join(line[4:] for line in example.splitlines())
-    namespace = {"np": np, "spaces": spaces, **{name: getattr(cicrl_bench, name) for name in ("Domain", "LifetimeEnv")}}
-    exec(code, {**namespace, "check_lifetime_env": check_lifetime_env})
+    module = types.ModuleType("domain_example")  # importable, so that the kit can pickle the env
+    module.__dict__.update(np=np, spaces=spaces, Domain=cicrl_bench.Domain, LifetimeEnv=cicrl_bench.LifetimeEnv)
+    module.check_lifetime_env = check_lifetime_env
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    exec(code, module.__dict__)
