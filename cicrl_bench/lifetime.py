@@ -413,13 +413,11 @@ class LifetimeBatch:
 
     def advance(self, index: np.ndarray) -> list[Any]:
         """Enter the next inner episode in slots ``index``; return the dynamics of each."""
-        made = []
-        for i in index.tolist():
-            lifetime = self.lifetime(i)
-            made.append(lifetime.next_episode())
-            self.episode[i] = lifetime.episode
-            self.dynamics_id[i] = lifetime.dynamics_id
-            self.switch[i] = lifetime.switch
+        lifetimes = [self.lifetime(i) for i in index.tolist()]
+        made = [lifetime.next_episode() for lifetime in lifetimes]
+        self.episode[index] = [lifetime.episode for lifetime in lifetimes]
+        self.dynamics_id[index] = [lifetime.dynamics_id for lifetime in lifetimes]
+        self.switch[index] = [lifetime.switch for lifetime in lifetimes]
         self.episode_step[index] = 0
         self.episode_return[index] = 0.0
         return made

@@ -106,6 +106,8 @@ class Plan(Sequence[Phase]):
     def __getitem__(self, episode: slice) -> list[Phase]: ...
 
     def __getitem__(self, episode: int | slice) -> Phase | list[Phase]:
+        if type(episode) is int and 0 <= episode < self.episodes:  # the common case, checked at once
+            return self._phase(episode)
         if isinstance(episode, slice):
             return [self._phase(j) for j in range(*episode.indices(self.episodes))]
         if not is_int(episode):
@@ -182,13 +184,16 @@ class _RandomLengthsPlan(Plan):
         super().__init__(episodes, episodes)  # every phase has at least one episode
         self._n_min, self._n_max, self._rng, self._param = n_min, n_max, rng, param
         self._starts = array("q", [0])  # start of every drawn phase, then the end of the last one
+        self._last = Phase(-1)  # the phase asked for last (lifetimes ask for one episode after another)
 
     def _phase(self, episode: int) -> Phase:
         starts = self._starts
         while starts[-1] <= episode:
             starts.append(starts[-1] + int(self._rng.integers(self._n_min, self._n_max + 1)))
         key = bisect_right(starts, episode) - 1
-        return Phase(key, ((self._param, key),)) if self._param else Phase(key)
+        if key != self._last.key:
+            self._last = Phase(key, ((self._param, key),)) if self._param else Phase(key)
+        return self._last
 
 
 class _ErasPlan(Plan):
