@@ -2,32 +2,38 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
 from cicrl_bench.xland import constants as C
 from cicrl_bench.xland import splits
 from cicrl_bench.xland.ruleset import Ruleset
-from cicrl_bench.xland.world import XLandWorld
+from cicrl_bench.xland.world import XLandSource, XLandWorld
 
 HOLD_BALL = Ruleset(goal=(C.GOAL_AGENT_HOLD, C.BALL, C.RED, 0, 0), rules=(), init_tiles=((C.BALL, C.RED),))
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "name"),
+    ("kwargs", "error", "name"),
     [
-        ({"preset": "huge"}, "preset"),
-        ({"split": "val"}, "split"),
-        ({"layout": "R5"}, "layout"),
-        ({"view_size": 4}, "view_size"),
-        ({"view_size": 1}, "view_size"),
-        ({"max_steps": 0}, "max_steps"),
-        ({"max_steps": 2.5}, "max_steps"),
-        ({"pool": []}, "pool"),
+        ({"preset": "huge"}, ValueError, "preset"),
+        ({"preset": 3}, TypeError, "preset"),
+        ({"split": "val"}, ValueError, "split"),
+        ({"layout": "R5"}, ValueError, "layout"),
+        ({"view_size": 4}, ValueError, "view_size"),
+        ({"view_size": 1}, ValueError, "view_size"),
+        ({"view_size": 10**6}, ValueError, "view_size"),
+        ({"view_size": 5.0}, TypeError, "view_size"),
+        ({"max_steps": 0}, ValueError, "max_steps"),
+        ({"max_steps": 2.5}, TypeError, "max_steps"),
+        ({"pool": []}, ValueError, "pool"),
+        ({"pool": "rulesets"}, TypeError, "pool"),
     ],
 )
-def test_bad_arguments_name_themselves(kwargs, name):
-    with pytest.raises(ValueError, match=name):
+def test_bad_arguments_name_themselves(kwargs, error, name):
+    with pytest.raises(error, match=name):
         XLandWorld(**kwargs)
 
 
@@ -184,3 +190,31 @@ def test_render_modes():
     assert ("A" + "^>v<"[world.agent_direction]) in text and lines[-1].startswith("holding:")
     with pytest.raises(ValueError, match="human"):
         world.render("human")
+
+
+def test_the_source_alone_gives_spaces_and_rulesets_without_a_world():
+    source = XLandSource(preset="trivial", layout="R4", view_size=7, max_steps=30)
+    assert source.observation_space == XLandWorld(view_size=7).observation_space
+    assert source.max_episode_steps == 30 and source.layout.name == "R4"
+    rng = np.random.default_rng(0)
+    source.begin_lifetime(rng)
+    ruleset = source.make_dynamics({}, rng)
+    assert source.dynamics_id(ruleset) == ruleset.uid and ruleset.depth == 0
+    assert not hasattr(source, "reset_world")
+
+
+def test_the_source_states_which_schedule_phases_it_serves():
+    assert XLandSource().phase_params == {frozenset(), frozenset({"depth"}), frozenset({"cosmetic"})}
+    assert XLandSource(pool=[HOLD_BALL]).phase_params == {frozenset(), frozenset({"cosmetic"})}
+
+
+def test_the_world_takes_exactly_the_source_options():
+    assert inspect.signature(XLandWorld) == inspect.signature(XLandSource)
+    assert list(inspect.signature(XLandSource).parameters) == [
+        "preset",
+        "split",
+        "layout",
+        "view_size",
+        "max_steps",
+        "pool",
+    ]

@@ -100,6 +100,9 @@ class KinetixWorld(Domain):
     continues bit for bit like the original.
     """
 
+    #: Schedule phases it makes dynamics for: resampled profiles and the drift profiles.
+    phase_params = frozenset({frozenset(), frozenset({"alpha", "regime"})})
+
     def __init__(
         self,
         *,
