@@ -51,7 +51,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._checks import show
+from .._checks import check_int, show
 from ..evaluation.agents import agent_seed
 from ..schedules import DepthIncrease, RandomCosmetic
 from . import constants as C
@@ -383,6 +383,13 @@ class InContextAgent:
         self._slots = [
             self._slot_type(c, w, e, int(s)) for c, w, e, s in zip(self._cands, self._worlds, self._episodes, seeds)
         ]
+
+    def belief(self, slot: int) -> tuple[Ruleset, ...]:
+        """The candidates slot ``slot`` acts on now, most plausible first (its belief, for analysis)."""
+        if not self._slots:
+            raise RuntimeError(f"the {self.name} agent has no belief before bind(envs) and reset(num_envs, seeds)")
+        s = self._slots[check_int("slot", slot, minimum=0, maximum=len(self._slots) - 1)]
+        return tuple(s.cands.rulesets[k] for k in s.ranked())
 
     def act(self, observations) -> np.ndarray:
         """One action per env, from that slot's belief and world."""
