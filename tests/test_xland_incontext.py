@@ -130,12 +130,11 @@ def test_the_agents_never_read_the_hidden_ruleset(monkeypatch):
     def hidden(self):
         raise AssertionError("the ruleset was read")
 
-    for cls, attr in ((XLandWorld, "ruleset"), (LifetimeEnv, "dynamics"), (LifetimeEnv, "plan")):
-        monkeypatch.setattr(cls, attr, property(hidden))
+    for owner, attr in ((XLandWorld, "ruleset"), (LifetimeEnv, "dynamics"), (LifetimeEnv, "plan")):
+        monkeypatch.setattr(owner, attr, property(hidden))
     for name, cls in AGENTS.items():
-        result = evaluate(
-            cls(), "CICRL/XLand-Static-v0", num_lifetimes=2, seed=3, env_kwargs={**TRIVIAL, "episodes": 3}
-        )
+        kwargs = {**TRIVIAL, "episodes": 3}
+        result = evaluate(cls(), "CICRL/XLand-Static-v0", num_lifetimes=2, seed=3, env_kwargs=kwargs)
         assert result.successes.mean() >= 0.5, name
 
 
@@ -149,14 +148,15 @@ def test_the_depth_schedule_draws_candidates_from_every_depth():
 # -- determinism ------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_results_do_not_depend_on_batching_or_sharding(name):
-    kwargs = {**TRIVIAL, "episodes": 6}
-    serial = evaluate(AGENTS[name](), "CICRL/XLand-NS-v0", num_lifetimes=4, seed=7, env_kwargs=kwargs, num_envs=1)
-    batched = evaluate(AGENTS[name](), "CICRL/XLand-NS-v0", num_lifetimes=4, seed=7, env_kwargs=kwargs, num_envs=4)
+    def run(**how):
+        kwargs = {**TRIVIAL, "episodes": 5}
+        return evaluate(AGENTS[name](), "CICRL/XLand-NS-v0", num_lifetimes=4, seed=7, env_kwargs=kwargs, **how)
+
+    serial = run(num_envs=1)
     with cf.ThreadPoolExecutor(2) as pool:
-        sharded = evaluate(
-            AGENTS[name](), "CICRL/XLand-NS-v0", num_lifetimes=4, seed=7, env_kwargs=kwargs, executor=pool, shards=2
-        )
-    np.testing.assert_array_equal(serial.returns, batched.returns)
+        sharded = run(executor=pool, shards=2)
+    assert serial.successes.any()
+    np.testing.assert_array_equal(serial.returns, run(num_envs=4).returns)
     np.testing.assert_array_equal(serial.returns, sharded.returns)
 
 

@@ -40,6 +40,19 @@ Memory policies
       a switch to a new ruleset its belief holds no candidate that fits the new world, so it can
       only explore, and recovers only when an old ruleset returns.
 
+What the metrics must show (``scripts/xland_baselines.py`` publishes the numbers)
+    * ``forgetful``: every Δ is 0 up to noise.
+    * ``adaptive``: Δ_Adapt > 0, since it stops searching once it solved the ruleset; Δ_Switch
+      about 0 on random switching (the new world's objects refute the old ruleset at once, and the
+      new one is searched like a first encounter) and > 0 on the AB loop (returns are recalled).
+    * ``stale``: the adaptive agent on a static schedule (same Δ_Adapt); after a switch nothing
+      in its belief fits the new world and its switch episodes fail: Δ_Switch below adaptive's.
+
+    R_ZS(k), the baseline of every Δ, is the agent's own mean over its first encounters of ``k``,
+    and the stale agent's first encounters after a switch fail as well: its baseline is low, which
+    keeps its Δ_Adapt positive on random switching and hides most of its switch deficit on the AB
+    loop. Read its ZS-Return and its returns in switch episodes beside its Δs.
+
 Decisions in one slot depend only on that slot's history and lifetime seed, so results do not
 depend on batching or sharding.
 """
@@ -138,6 +151,8 @@ class CandidateSet:
             keys,
             np.full(n, world.agent_direction),
         )
+        if not (state.agent_pos == (y, x)).all():
+            raise RuntimeError(f"the agent's cell {(y, x)} is not free floor; the simulators cannot start there")
         state.pocket[:] = world.pocket
         state.step_num[:] = world.step_count
         out = []
