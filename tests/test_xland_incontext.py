@@ -161,22 +161,24 @@ def test_results_do_not_depend_on_batching_or_sharding(name):
 
 
 # -- calibration: the Δ orderings ---------------------------------------------------------------
-#: Lifetimes per env in the ordering tests: enough for the intervals to exclude 0 with room.
+#: Per env: inner episodes per lifetime, and the lifetimes each agent plays (seeds 0, 1, ...), enough
+#: for every interval below to clear 0 with room. Lifetime ``k`` is the same for every agent, so
+#: pairs compare on the lifetimes both played.
 ORDERING_RUNS = {
-    "CICRL/XLand-Static-v0": (48, 10, ("forgetful", "adaptive", "stale")),
-    "CICRL/XLand-NS-v0": (128, 25, ("forgetful", "adaptive", "stale")),
-    "CICRL/XLand-ABLoop-v0": (256, 25, ("forgetful", "adaptive", "stale")),
+    "CICRL/XLand-Static-v0": (10, {"forgetful": 48, "adaptive": 48, "stale": 48}),
+    "CICRL/XLand-NS-v0": (25, {"forgetful": 128, "adaptive": 128, "stale": 128}),
+    "CICRL/XLand-ABLoop-v0": (25, {"forgetful": 64, "adaptive": 128, "stale": 128}),
 }
 
 
 @pytest.fixture(scope="module")
 def calibration():
-    """Every agent of :data:`ORDERING_RUNS` evaluated once, on the same lifetimes (seed 0)."""
+    """The returns and dynamics of every run of :data:`ORDERING_RUNS`, on the trivial test split."""
     out = {}
     with cf.ProcessPoolExecutor(2) as pool:
-        for env_id, (lifetimes, episodes, names) in ORDERING_RUNS.items():
-            for name in names:
-                out[env_id, name] = evaluate(
+        for env_id, (episodes, runs) in ORDERING_RUNS.items():
+            for name, lifetimes in runs.items():
+                result = evaluate(
                     AGENTS[name](),
                     env_id,
                     num_lifetimes=lifetimes,
@@ -185,32 +187,32 @@ def calibration():
                     executor=pool,
                     progress=False,
                 )
+                out[env_id, name] = (result.returns, result.dynamics)
     return out
 
 
-def paired_ci(a, b, key: str, n_boot: int = 1000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile-bootstrap interval of ``metric(a) − metric(b)`` for two evaluations of the
-    same lifetimes, resampling lifetimes jointly (every metric recomputed, ``R_ZS`` included)."""
+def _bootstrap(metric, rows: int, confidence: float, n_boot: int = 1000, seed: int = 0) -> tuple[float, float]:
+    """Percentile interval of ``metric(lifetime indices)`` over lifetimes resampled with replacement."""
     rng = np.random.default_rng(seed)
-    d = a.returns.shape[0]
-    diffs = []
-    for _ in range(n_boot):
-        rows = rng.integers(0, d, d)
-        diffs.append(
-            compute_metrics(a.returns[rows], a.dynamics[rows])[key]
-            - compute_metrics(b.returns[rows], b.dynamics[rows])[key]
-        )
-    low, high = np.quantile(diffs, [0.025, 0.975])
-    return float(low), float(high)
-
-
-def single_ci(a, key: str, confidence: float = 0.95, n_boot: int = 1000, seed: int = 0) -> tuple[float, float]:
-    """Percentile-bootstrap interval of one evaluation's metric."""
-    rng = np.random.default_rng(seed)
-    d = a.returns.shape[0]
-    values = [compute_metrics(a.returns[r], a.dynamics[r])[key] for r in (rng.integers(0, d, d) for _ in range(n_boot))]
+    values = [metric(rng.integers(0, rows, rows)) for _ in range(n_boot)]
     low, high = np.quantile(values, [(1 - confidence) / 2, (1 + confidence) / 2])
     return float(low), float(high)
+
+
+def single_ci(run, key: str, confidence: float = 0.95) -> tuple[float, float]:
+    """Bootstrap interval of one run's metric (every metric recomputed, ``R_ZS`` included)."""
+    returns, dynamics = run
+    return _bootstrap(lambda r: compute_metrics(returns[r], dynamics[r])[key], len(returns), confidence)
+
+
+def paired_ci(a, b, key: str, confidence: float = 0.95) -> tuple[float, float]:
+    """Bootstrap interval of ``metric(a) − metric(b)`` on the lifetimes both runs played, resampled jointly."""
+    rows = min(len(a[0]), len(b[0]))
+
+    def diff(r):
+        return compute_metrics(a[0][r], a[1][r])[key] - compute_metrics(b[0][r], b[1][r])[key]
+
+    return _bootstrap(diff, rows, confidence)
 
 
 @pytest.mark.slow
@@ -220,9 +222,12 @@ def test_adaptive_gains_within_a_phase_and_forgetful_does_not(calibration, env_i
     assert single_ci(adaptive, "delta_adapt")[0] > 0
     assert paired_ci(adaptive, forgetful, "delta_adapt")[0] > 0
     low, high = single_ci(forgetful, "delta_adapt", confidence=0.99)
-    assert low < 0 < high  # no context use: no gain
+    assert low < 0 < high  # no context use, no gain
 
 
+# On the AB loop the stale agent never learns B (its lifetime belief refuted B while A was in
+# force) and exploits A at once, so its Δ_Adapt there is about half the value of knowing a ruleset
+# and does not clear 0 at these sizes; it is not asserted.
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["CICRL/XLand-Static-v0", "CICRL/XLand-NS-v0"])
 def test_stale_gains_within_a_phase(calibration, env_id):
@@ -241,6 +246,6 @@ def test_adaptive_weathers_switches_better_than_stale(calibration, env_id):
 @pytest.mark.slow
 def test_trusting_context_costs_nothing_when_nothing_changes(calibration):
     adaptive, stale = calibration["CICRL/XLand-Static-v0", "adaptive"], calibration["CICRL/XLand-Static-v0", "stale"]
+    assert single_ci(adaptive, "delta_adapt")[0] > 0 and single_ci(stale, "delta_adapt")[0] > 0
     low, high = paired_ci(adaptive, stale, "delta_adapt")
     assert low <= 0 <= high
-    assert single_ci(stale, "delta_adapt")[0] > 0

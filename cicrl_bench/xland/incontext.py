@@ -229,10 +229,14 @@ class _Slot:
     # -- evidence ----------------------------------------------------------------------------
     def observe(self, episode_start: bool, reward: float) -> None:
         """Take in what the last action did (``reward`` is the observation's ``prev_reward``)."""
+        if self.episodes_left < 0:
+            return
         if self.last_action is not None:
             self._check_step(self.last_action, episode_start, reward > 0.0)
         if episode_start:
             self.episodes_left -= 1
+            if self.episodes_left < 0:
+                return
             world = self.world
             state = abstract_state(np.asarray(world.grid), world.pocket)
             feasible = self.cands.feasible(state)
@@ -257,8 +261,8 @@ class _Slot:
     # -- acting ------------------------------------------------------------------------------
     def act(self) -> int:
         if self.episodes_left < 0:
-            # the lifetime is over and the vector env started another in this slot, which is not
-            # recorded: any valid action will do
+            # the lifetime is over and the vector env went on with another in this slot, which is
+            # not recorded: any valid action will do
             return int(self.rng.integers(C.NUM_ACTIONS))
         world = self.world
         state = abstract_state(np.asarray(world.grid), world.pocket)
