@@ -70,6 +70,7 @@ def test_no_module_imports_another_that_imports_it_back():
         "cicrl_bench.kinetix.constants",
         "cicrl_bench.kinetix.controller_params",
         "cicrl_bench.kinetix.physics",
+        "cicrl_bench.kinetix.quantities",
         "cicrl_bench._checks",
     }
 

@@ -63,7 +63,7 @@ def test_same_seed_same_lifetime_bit_for_bit_across_processes():
 
 
 def test_make_dynamics_and_ids():
-    world = KinetixWorld(split="test", obs_mode="symbolic")
+    world = KinetixWorld(split="train", obs_mode="symbolic")
     rng = np.random.default_rng(0)
     a, b = world.make_dynamics({}, rng), world.make_dynamics({}, rng)
     assert world.dynamics_id(a) != world.dynamics_id(b)

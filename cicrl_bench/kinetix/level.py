@@ -16,13 +16,15 @@ File format, version 1 (UTF-8 JSON object of at most 1 MiB; every key below, unk
       "name": "example_car",             required, [A-Za-z0-9_-]+, at most 64 characters
       "description": "one line",         required, non-empty, no line breaks, at most 500 characters
       "size": "M",                       required, "S" | "M" | "L" (caps on counts, below)
+      "category": "vehicle",             optional, the kind of task ([a-z_]+, at most 32 characters)
       "walls": ["left", "right", "ceiling"],
                                          optional, default all three; any subset, no repeats
       "physics": {...},                  optional, the level's default physics (below)
       "bodies": [...],                   required, 2+ bodies, ≥ 1 green and ≥ 1 blue
       "joints": [...],                   optional, default []
       "thrusters": [...],                optional, default []
-      "solution": {...}                  optional, a known way to solve the level (below)
+      "solution": {...},                 optional, a known way to solve the level (below)
+      "feasibility": [...]               optional, default []: the physics the level needs (below)
     }
 
 Size caps (bodies, joints, thrusters), as Kinetix's S/M/L environment sizes allow besides
@@ -104,7 +106,18 @@ be joined (they could never touch)::
   (:data:`~cicrl_bench.kinetix.controller_params.CONTROLLER_PARAMS`: kinds, bounds, body ids)
   and fills in defaults; the controller itself runs only when the solution is played.
 
-No JSON object may repeat a key, and every number must be finite as a float.
+``feasibility[k]`` — a bound on one named quantity of the level under a physics profile; the
+test split serves the level only physics profiles that satisfy every rule (the quantities and
+their meaning: :mod:`cicrl_bench.kinetix.feasibility`)::
+
+    "quantity": "thrust_to_weight"   required, a name of feasibility.QUANTITIES
+    "body": "rocket"                 required for per-body quantities (a body id), else not allowed;
+                                     motor_to_load and joint_speed need the b of one motorised joint
+    "min": 1.2                       optional, inclusive lower bound
+    "max": 20.0                      optional, inclusive upper bound (at least one bound; min <= max)
+    "reason": "one line"             required, why the level needs it (at most 200 characters)
+
+At most 16 rules. No JSON object may repeat a key, and every number must be finite as a float.
 
 Errors are :class:`LevelError` (a ``ValueError``) and read ``"<file>: <field path>: <problem>"``,
 e.g. ``levels/kinetix/car.json: bodies[3].friction: must be >= 0, got -1``. Malformed files
@@ -135,6 +148,7 @@ from cicrl_bench.kinetix.constants import (
 )
 from cicrl_bench.kinetix.controller_params import CONTROLLER_PARAMS, MAX_PATH_POINTS, Param
 from cicrl_bench.kinetix.physics import GlobalPhysics
+from cicrl_bench.kinetix.quantities import BODY_QUANTITIES, MOTOR_QUANTITIES, QUANTITIES, Rule
 
 __all__ = [
     "BOUNDS",
@@ -171,6 +185,10 @@ MAX_VERTICES = 8
 MIN_POLYGON_AREA = 1e-4
 MAX_NAME = 64
 MAX_DESCRIPTION = 500
+MAX_CATEGORY = 32
+MAX_RULES = 16
+MAX_REASON = 200
+_CATEGORY = re.compile(r"^[a-z_]+$")
 #: Largest level file (or text) the loader reads.
 MAX_FILE_BYTES = 2**20
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -282,6 +300,8 @@ class Level:
     walls: tuple[str, ...] = WALLS
     physics: GlobalPhysics = field(default_factory=GlobalPhysics)
     solution: Solution | None = None
+    category: str | None = None
+    feasibility: tuple[Rule, ...] = ()
 
     def body_index(self, body_id: str) -> int:
         """The index of the body called ``body_id``."""
@@ -663,13 +683,41 @@ def _parse_solution(c: _Checker, value, path, ids: dict[str, Body]) -> Solution:
     return Solution(controller=name, params=params)
 
 
+def _parse_feasibility(c: _Checker, value, path, ids: dict[str, Body], joints: tuple[Joint, ...]) -> tuple[Rule, ...]:
+    rules = []
+    for i, item in enumerate(c.array(value, path, max_len=MAX_RULES)):
+        where = f"{path}[{i}]"
+        c.obj(item, where, ("quantity", "reason"), ("body", "min", "max"))
+        name = c.string(item["quantity"], f"{where}.quantity", choices=QUANTITIES)
+        body = None
+        if name in BODY_QUANTITIES:
+            if "body" not in item:
+                c.fail(f"{where}.body", f"missing required field (quantity {name!r} is per body)")
+            body = _body_ref(c, item["body"], f"{where}.body", ids)
+            if name in MOTOR_QUANTITIES and sum(j.b == body and j.motor is not None for j in joints) != 1:
+                c.fail(f"{where}.body", f"{name} needs the b of exactly one motorised joint, got {body!r}")
+        elif "body" in item:
+            c.fail(f"{where}.body", f"not allowed for quantity {name!r} (it is not per body)")
+        lo = c.number(item["min"], f"{where}.min") if "min" in item else None
+        hi = c.number(item["max"], f"{where}.max") if "max" in item else None
+        if lo is None and hi is None:
+            c.fail(where, "needs at least one of 'min' and 'max'")
+        if lo is not None and hi is not None and lo > hi:
+            c.fail(f"{where}.max", f"must be >= min {lo!r}, got {hi!r}")
+        reason = c.string(item["reason"], f"{where}.reason", max_len=MAX_REASON)
+        if not reason.strip() or "\n" in reason or "\r" in reason:
+            c.fail(f"{where}.reason", "must be one non-empty line")
+        rules.append(Rule(quantity=name, body=body, min=lo, max=hi, reason=reason))
+    return tuple(rules)
+
+
 def _from_dict(data, source: str) -> Level:
     c = _Checker(source)
     c.obj(
         data,
         "",
         ("format", "version", "name", "description", "size", "bodies"),
-        ("walls", "physics", "joints", "thrusters", "solution"),
+        ("category", "walls", "physics", "joints", "thrusters", "solution", "feasibility"),
     )
     if data["format"] != FORMAT:
         c.fail("format", f"must be {FORMAT!r}, got {_kind(data['format'])}")
@@ -685,6 +733,11 @@ def _from_dict(data, source: str) -> Level:
     if not description.strip() or "\n" in description or "\r" in description:
         c.fail("description", "must be one non-empty line")
     size = c.string(data["size"], "size", choices=tuple(SIZE_CAPS))
+    category = None
+    if "category" in data:
+        category = c.string(data["category"], "category", max_len=MAX_CATEGORY)
+        if not _CATEGORY.match(category):
+            c.fail("category", f"must match [a-z_]+, got {_kind(category)}")
     max_bodies, max_joints, max_thrusters = SIZE_CAPS[size]
 
     walls = tuple(
@@ -722,6 +775,9 @@ def _from_dict(data, source: str) -> Level:
     items = c.array(data.get("thrusters", []), "thrusters", max_len=max_thrusters)
     thrusters = tuple(_parse_thruster(c, t, f"thrusters[{i}]", ids) for i, t in enumerate(items))
     solution = _parse_solution(c, data["solution"], "solution", ids) if "solution" in data else None
+    feasibility = (
+        _parse_feasibility(c, data["feasibility"], "feasibility", ids, joints) if "feasibility" in data else ()
+    )
     return Level(
         name=name,
         description=description,
@@ -732,6 +788,8 @@ def _from_dict(data, source: str) -> Level:
         walls=walls,
         physics=physics,
         solution=solution,
+        category=category,
+        feasibility=feasibility,
     )
 
 
@@ -783,6 +841,7 @@ def to_dict(level: Level) -> dict[str, Any]:
         "name": level.name,
         "description": level.description,
         "size": level.size,
+        **({"category": level.category} if level.category is not None else {}),
         "walls": list(level.walls),
         "physics": {f.name: getattr(level.physics, f.name) for f in fields(GlobalPhysics)},
         "bodies": [],
@@ -822,6 +881,8 @@ def to_dict(level: Level) -> dict[str, Any]:
             out["solution"] = {"actions": [list(a) for a in s.actions], "repeat": s.repeat}
         else:
             out["solution"] = {"controller": s.controller, "params": s.params}
+    if level.feasibility:
+        out["feasibility"] = [r.to_json() for r in level.feasibility]
     return out
 
 
@@ -832,7 +893,7 @@ def dumps(level: Level) -> str:
     items = list(d.items())
     for k, (key, value) in enumerate(items):
         comma = "," if k < len(items) - 1 else ""
-        if key in ("bodies", "joints", "thrusters") and value:
+        if key in ("bodies", "joints", "thrusters", "feasibility") and value:
             lines.append(f"  {json.dumps(key)}: [")
             lines += [
                 f"    {json.dumps(v, allow_nan=False)}{',' if i < len(value) - 1 else ''}" for i, v in enumerate(value)

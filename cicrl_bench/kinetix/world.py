@@ -9,10 +9,14 @@ independent of the physics schedule). ``split="test"``: the human-designed level
 of either split; train then redraws from it every ``level_every`` episodes.
 
 Dynamics are :class:`~cicrl_bench.kinetix.physics.PhysicsProfile` objects. ``make_dynamics({})``
-samples a fresh Table 4 profile (per-object values follow from a per-profile seed and the body
-index, so one profile applies to any level). ``make_dynamics({"alpha": a, "regime": r})`` is the
-C.2.1 drift profile at ``a``; its ``dynamics_id`` depends only on the regime ``r``, so episodes
-the schedule puts in the same regime count as the same dynamics in every lifetime.
+on ``split="train"`` samples a fresh Table 4 profile (per-object values follow from a per-profile
+seed and the body index, so one profile applies to any level); on ``split="test"`` it draws,
+uniformly, one of the shipped test profiles (:mod:`~cicrl_bench.kinetix.profile_set`) that
+satisfy the feasibility rules of the lifetime's level, so the same physics recurs across
+lifetimes; its ``dynamics_id`` names the set's version and the profile's index.
+``make_dynamics({"alpha": a, "regime": r})`` is the C.2.1 drift profile at ``a``; its
+``dynamics_id`` depends only on the regime ``r``, so episodes the schedule puts in the same regime
+count as the same dynamics in every lifetime.
 
 Observation: ``obs_mode="pixels"`` gives ``Box(0, 255, (image_size, image_size, 3), uint8)``;
 ``"symbolic"`` the bounded float32 vector of :mod:`~cicrl_bench.kinetix.render`. Actions:
@@ -38,6 +42,7 @@ from cicrl_bench.kinetix import level as level_format
 from cicrl_bench.kinetix.constants import EPISODE_STEPS
 from cicrl_bench.kinetix.generator import generate_level
 from cicrl_bench.kinetix.physics import PhysicsProfile, drift_physics, sample_profile
+from cicrl_bench.kinetix.profile_set import ShippedProfile, feasible_profiles
 from cicrl_bench.kinetix.render import MAX_BODIES, PixelRenderer, SymbolicFeatures, pixel_space, symbolic_space
 from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, MAX_SUBSTEPS, POSITION_BOUNDS, Simulation
 from cicrl_bench.resources import levels_dir
@@ -119,6 +124,15 @@ class KinetixWorld(Domain):
         self.level_every = check_int("level_every", level_every, minimum=1)
         self.dense_reward = check_float("dense_reward", dense_reward, minimum=0.0)
         self.pool = level_pool(levels, size) if (levels is not None or split == "test") else None
+        #: Per pool level, the shipped test profiles it may be served (test split only).
+        self.served: list[list[ShippedProfile]] = []
+        if split == "test" and self.pool is not None:
+            self.served = [feasible_profiles(lv) for lv in self.pool]
+            for lv, served in zip(self.pool, self.served):
+                if not served:
+                    raise ValueError(
+                        f"levels: no shipped test physics profile satisfies the feasibility rules of {lv.name!r}"
+                    )
 
         self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32), dtype=np.float32)
         self.observation_space = pixel_space(self.image_size) if obs_mode == "pixels" else symbolic_space()
@@ -128,6 +142,7 @@ class KinetixWorld(Domain):
         self.reward_range = (-1.0 - shaping, 1.0 + shaping)
 
         self.level: level_format.Level | None = None
+        self._level_index = 0
         self.sim: Simulation | None = None
         self._observe: Callable[[], np.ndarray] | None = None
         self._obs: np.ndarray | None = None
@@ -138,7 +153,8 @@ class KinetixWorld(Domain):
 
     def _draw_level(self, rng: np.random.Generator) -> level_format.Level:
         if self.pool is not None:
-            return self.pool[int(rng.integers(len(self.pool)))]
+            self._level_index = int(rng.integers(len(self.pool)))
+            return self.pool[self._level_index]
         return generate_level(rng, self.size or "M")
 
     def begin_lifetime(self, rng: np.random.Generator) -> None:
@@ -149,10 +165,17 @@ class KinetixWorld(Domain):
     # -- dynamics
 
     def make_dynamics(self, params: Mapping[str, Any], rng: np.random.Generator) -> PhysicsProfile:
-        """``{}`` → a Table 4 profile; ``{"alpha": a, "regime": r}`` → the drift profile at ``a``."""
+        """``{}`` → a Table 4 profile (test split: a shipped one); ``{"alpha": a, "regime": r}`` → drift at ``a``."""
         keys = set(params)
         if not keys:
-            return sample_profile(rng)
+            if self.split == "train":
+                return sample_profile(rng)
+            if self.level is None:
+                raise RuntimeError(
+                    "make_dynamics() on the test split before begin_lifetime() (profiles depend on the level)"
+                )
+            served = self.served[self._level_index]
+            return served[int(rng.integers(len(served)))]
         if keys == {"alpha", "regime"}:
             regime = check_int("regime", params["regime"], minimum=0)
             return replace(drift_physics(params["alpha"]), regime=regime)
@@ -162,7 +185,9 @@ class KinetixWorld(Domain):
         """A stable 63-bit content hash (for drift profiles: of the regime only)."""
         if not isinstance(dynamics, PhysicsProfile):
             raise TypeError(f"dynamics must be a PhysicsProfile, got {show(dynamics)}")
-        if dynamics.regime is not None:
+        if isinstance(dynamics, ShippedProfile):
+            text = f"test-physics:{dynamics.version}:{dynamics.index}"
+        elif dynamics.regime is not None:
             text = f"drift:{dynamics.regime}"
         else:
             g = dynamics.globals
