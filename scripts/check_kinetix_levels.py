@@ -1,50 +1,185 @@
-"""Check the Kinetix-NS level files: render each first frame, replay each stored solution.
+"""Check Kinetix-NS test levels: solvable under every served physics, physics-sensitive, not won by chance.
 
-Usage (from the checkout root): ``PYTHONPATH=. python scripts/check_kinetix_levels.py OUT_DIR
-[LEVEL.json ...]`` (default: every
-file in ``levels/kinetix``). Writes ``OUT_DIR/<name>.png`` (first frame, 256 px) and prints
-one line per level: size, steps the solution needs (or how it failed), the outcome of doing
-nothing and of the solution started one step late. Exits 1 if any solution fails.
+One level while designing it (prints the report, exit status 0 if it passes, 1 if not)::
+
+    python scripts/check_kinetix_levels.py --level path/to/level.json [--draws 10] [--write]
+
+Every shipped level, writing the records, the per-level table and the baselines::
+
+    python scripts/check_kinetix_levels.py --all --write --workers 2 --baselines
+
+Criteria, thresholds and the record format: :mod:`cicrl_bench.kinetix.validity`. ``--write``
+stores each level's record in ``levels/kinetix/validation/<name>.json`` (a rerun tries the
+recorded plans first, so it mostly replays). ``--all`` also writes the Markdown table to
+``levels/kinetix/VALIDATION.md``; ``--baselines`` adds the Kinetix baselines (random, fixed-best
+and solver agents through :func:`cicrl_bench.evaluate` on ``CICRL/Kinetix-NS-v0``,
+``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame.
+Run it from the checkout root (``PYTHONPATH=.`` when the package is not installed).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
-from PIL import Image
-
-from cicrl_bench.kinetix.controllers import replay_solution, run_policy
 from cicrl_bench.kinetix.level import load
-from cicrl_bench.kinetix.physics import PhysicsProfile
-from cicrl_bench.kinetix.render import PixelRenderer
-from cicrl_bench.kinetix.simulator import ACTION_LOW, Simulation
+from cicrl_bench.kinetix.profile_set import TEST_PHYSICS_VERSION
+from cicrl_bench.kinetix.validity import (
+    MAX_RANDOM,
+    MIN_GAP,
+    MIN_SERVED,
+    LevelCheck,
+    check_level,
+    load_record,
+    record_path,
+)
 
-LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
-ZERO = np.zeros(ACTION_LOW.shape)
+ROOT = Path(__file__).resolve().parents[1]
+LEVEL_DIR = ROOT / "levels" / "kinetix"
+TABLE = LEVEL_DIR / "VALIDATION.md"
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("out_dir", type=Path, help="folder for the first-frame PNGs")
-    parser.add_argument("levels", nargs="*", type=Path, help="level files (default: levels/kinetix/*.json)")
-    args = parser.parse_args(argv)
-    args.out_dir.mkdir(parents=True, exist_ok=True)
-    failed = 0
-    print(f"{'level':18s} size  solution  idle  one-step-late")
-    for path in args.levels or sorted(LEVEL_DIR.glob("*.json")):
+def pct(wins: int, total: int) -> str:
+    return f"{100.0 * wins / total:.0f}%" if total else "n/a"
+
+
+def report(check: LevelCheck) -> str:
+    """The human-readable report of one level."""
+    lv = check.level
+    n = len(check.served)
+    reasons = Counter(line.split(":")[0] for broken in check.rejected.values() for line in broken)
+    rejected = ", ".join(f"{rule} ×{k}" for rule, k in reasons.most_common()) or "none"
+    solved = sum(check.solutions.get(f"profile:{i}") is not None for i in check.served)
+    fixed = sum(check.fixed_wins.values())
+    r = check.random
+    regimes = "  ".join(f"r{k}: {s}/{t}" for k, (s, t) in enumerate(check.regimes()))
+    lines = [
+        f"{lv.name} ({lv.size}, {lv.category or 'no category'}): {check.seconds:.0f} s, {check.rollouts} episodes",
+        f"  served profiles     {n} of the shipped test physics v{TEST_PHYSICS_VERSION} (need {MIN_SERVED})",
+        f"  rejected by rules   {len(check.rejected)}: {rejected}",
+        f"  solver under NS     {solved}/{n} ({pct(solved, n)})",
+        f"  fixed-best          {fixed}/{n} ({pct(fixed, n)}) over a pool of {check.pool_size} plans",
+        f"  gap                 {100 * check.gap:.0f} points (need {100 * MIN_GAP:.0f})",
+        f"  random i.i.d.       nominal {r['iid/nominal'][0]}/{r['iid/nominal'][1]}, "
+        f"NS {r['iid/served'][0]}/{r['iid/served'][1]} (at most {MAX_RANDOM:.0%})",
+        f"  random piecewise    nominal {r['piecewise/nominal'][0]}/{r['piecewise/nominal'][1]}, "
+        f"NS {r['piecewise/served'][0]}/{r['piecewise/served'][1]}",
+        f"  do-nothing wins     {len(check.do_nothing_wins)} (must be 0)",
+        f"  drift regimes       {regimes}",
+        f"  drift violations    {len(check.drift_violations)} α values break a rule",
+    ]
+    failures = check.failures()
+    lines.append("  PASS" if not failures else "  FAIL: " + "; ".join(failures))
+    return "\n".join(lines)
+
+
+def table(checks: list[LevelCheck]) -> str:
+    """The published per-level Markdown table."""
+    head = (
+        "| level | size | category | served | solver % (NS) | fixed-best % | gap | random % i.i.d. nominal / NS "
+        "| random % piecewise nominal / NS | do-nothing | drift regimes solved | pass |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for c in sorted(checks, key=lambda c: ("SML".index(c.level.size), c.level.name)):
+        r = c.random
+        regimes = sum(s == t and t > 0 for s, t in c.regimes())
+        total = sum(t > 0 for _, t in c.regimes())
+        rows.append(
+            f"| {c.level.name} | {c.level.size} | {c.level.category or ''} | {len(c.served)} "
+            f"| {100 * c.solver_rate:.0f} | {100 * c.fixed_rate:.0f} | {100 * c.gap:.0f} "
+            f"| {pct(*r['iid/nominal'])} / {pct(*r['iid/served'])} "
+            f"| {pct(*r['piecewise/nominal'])} / {pct(*r['piecewise/served'])} "
+            f"| {len(c.do_nothing_wins)} | {regimes}/{total} | {'yes' if c.passed else 'no'} |"
+        )
+    return head + "\n".join(rows) + "\n"
+
+
+def run_one(path: Path, draws: int | None, budget: int, seed: int, write: bool, quiet: bool) -> LevelCheck:
+    level = load(path)
+    record = load_record(level.name)
+    progress = None if quiet else (lambda line: print("  ..", line, file=sys.stderr, flush=True))
+    check = check_level(level, draws=draws, budget=budget, seed=seed, record=record, progress=progress)
+    if write:
+        if draws is not None:
+            raise SystemExit("--write stores full checks only; drop --draws")
+        target = record_path(level.name)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(check.to_record().dumps(), encoding="utf-8")
+    return check
+
+
+def save_first_frames(paths: list[Path], out_dir: Path) -> None:
+    from PIL import Image
+
+    from cicrl_bench.kinetix.physics import PhysicsProfile
+    from cicrl_bench.kinetix.render import PixelRenderer
+    from cicrl_bench.kinetix.simulator import Simulation
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for path in paths:
         level = load(path)
         sim = Simulation(level, PhysicsProfile(level.physics))
-        Image.fromarray(PixelRenderer(sim, 256).pixels()).save(args.out_dir / f"{level.name}.png")
-        reward, ok, steps = replay_solution(level)
-        idle, _, _ = run_policy(level, lambda sim: ZERO)
-        late, _, late_steps = replay_solution(level, delay=1)
-        failed += not ok
-        shown = f"{steps} steps" if ok else f"FAIL {reward:+.0f}"
-        print(f"{level.name:18s} {level.size:4s}  {shown:9s} {idle:+.0f}    {late:+.0f} ({late_steps})")
+        Image.fromarray(PixelRenderer(sim, 256).pixels()).save(out_dir / f"{level.name}.png")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--level", type=Path, action="append", help="a level file (repeatable)")
+    which.add_argument("--all", action="store_true", help="every level in levels/kinetix")
+    parser.add_argument("--draws", type=int, default=None, help="check only the first N served profiles (quick)")
+    parser.add_argument("--budget", type=int, default=3000, help="solver episodes per physics (default 3000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="levels checked in parallel processes")
+    parser.add_argument("--write", action="store_true", help="store the validation records (and, with --all, the table)")
+    parser.add_argument("--baselines", action="store_true", help="also evaluate the Kinetix baselines (with --all)")
+    parser.add_argument("--png", type=Path, default=None, help="save each level's first frame in this folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = parser.parse_args(argv)
+    paths = sorted(LEVEL_DIR.glob("*.json")) if args.all else args.level
+    if args.png is not None:
+        save_first_frames(paths, args.png)
+    started = time.perf_counter()
+    jobs = [(p, args.draws, args.budget, args.seed, args.write, args.quiet) for p in paths]
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as pool:
+            checks = list(pool.map(run_one, *zip(*jobs)))
+    else:
+        checks = [run_one(*job) for job in jobs]
+    for check in checks:
+        print(report(check), flush=True)
+    failed = [c.level.name for c in checks if not c.passed]
+    print(f"\n{len(checks) - len(failed)}/{len(checks)} levels pass ({time.perf_counter() - started:.0f} s)")
+    if failed:
+        print("failing:", ", ".join(failed))
+    if args.all:
+        text = table(checks)
+        print("\n" + text)
+        if args.write:
+            from kinetix_baselines import baselines_markdown  # type: ignore[import-not-found]
+
+            extra = baselines_markdown() if args.baselines else ""
+            TABLE.write_text(HEADER + text + extra, encoding="utf-8")
     return 1 if failed else 0
+
+
+HEADER = """# Kinetix-NS test levels: validation
+
+Generated by `python scripts/check_kinetix_levels.py --all --write --baselines`; criteria in
+`cicrl_bench/kinetix/validity.py`. *served*: shipped test physics profiles (of 64) that satisfy
+the level's feasibility rules; *solver %*: share of them the physics-aware reference solver wins;
+*fixed-best %*: share the best single fixed policy of the candidate pool wins; *gap*: their
+difference in points (at least 25); *random*: uniformly random actions (i.i.d. per step /
+piecewise-constant over 16 steps), 50 episodes each under the level's own physics and under the
+served profiles (at most 10%); *do-nothing*: physics under which idling wins (must be 0);
+*drift regimes*: regimes of the drift schedules whose every α (25-episode lifetimes) the solver wins.
+
+"""
 
 
 if __name__ == "__main__":

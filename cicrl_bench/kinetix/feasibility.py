@@ -160,8 +160,8 @@ class _Scene:
         a = self.index[joint.a]
         inv = sum(0.0 if self.level.bodies[x].fixed else 1.0 / self.inertia[x][1] for x in (a, i))
         torque_cap = g.motor_power * motor.power / inv
-        side = [x for x in self.component(i, skip_joint=k) if x != a or i == a]
-        mass, (cx, cy) = self.moving_mass(side)
+        load_side = [x for x in self.component(i, skip_joint=k) if x != a]
+        mass, (cx, cy) = self.moving_mass(load_side)
         load = mass * g.gravity * math.hypot(cx - joint.anchor[0], cy - joint.anchor[1])
         return math.inf if load == 0.0 else torque_cap / load
 

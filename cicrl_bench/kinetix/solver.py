@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -183,12 +183,17 @@ class Outcome:
 
 
 def play(level: Level, profile: PhysicsProfile, policy: Policy, *, substeps: int = 2) -> Outcome:
-    """Play one episode of ``level`` under ``profile`` with ``policy``."""
+    """Play one episode of ``level`` under ``profile`` with ``policy``.
+
+    Actions pass through float32 on their way to the simulator, as they do through the
+    environment's ``float32`` action space, so an episode played here is the episode the
+    environment plays with the same policy.
+    """
     sim = Simulation(level, profile, substeps=substeps)
     best = sim.distance()
     reward, done, success = 0.0, False, False
     while not done:
-        reward, done, success, extra = sim.step(policy(sim))
+        reward, done, success, extra = sim.step(np.asarray(policy(sim), dtype=np.float32))
         if extra.get("nonfinite"):
             return Outcome(False, False, sim.steps, math.inf)
         best = min(best, sim.distance())
@@ -268,11 +273,13 @@ def solve(
     hints: Iterable[Plan] = (),
     budget: int = 4000,
     substeps: int = 2,
+    try_stored: bool = True,
 ) -> SolveResult:
     """Find a plan that wins ``level`` under ``profile`` (see the module docstring for the order of attempts).
 
     ``seed`` and ``key`` (e.g. the profile's index) seed the search; ``budget`` caps the number of
-    episodes played by the random searches.
+    episodes played by the random searches; ``try_stored=False`` skips the stored solution and its
+    variants (for a caller that tried them already).
     """
     seed = check_int("seed", seed, minimum=0)
     key = check_int("key", key, minimum=0)
@@ -289,7 +296,7 @@ def solve(
         return outcome
 
     seen: set[str] = set()
-    for source, plans in (("hint", hints), ("stored", stored_variants(level))):
+    for source, plans in (("hint", hints), ("stored", stored_variants(level) if try_stored else [])):
         for plan in plans:
             tag = repr(plan.to_json())
             if tag in seen:
@@ -368,8 +375,3 @@ def _trimmed(plan: Plan, steps: int) -> Plan:
     """``plan`` without the segments that start after the episode it won had ended."""
     keep = math.ceil((steps - plan.delay) / plan.hold)
     return Plan(hold=plan.hold, slots=plan.slots, values=plan.values[:keep], delay=plan.delay)
-
-
-def plans_of(records: Sequence[Mapping[str, Any]]) -> list[Plan]:
-    """Parse a list of plan JSON objects."""
-    return [Plan.from_json(r, f"plans[{i}]") for i, r in enumerate(records)]
