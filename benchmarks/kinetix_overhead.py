@@ -207,7 +207,7 @@ def main() -> None:
         eight = Path(tmp) / "eight_bodies.json"
         eight.write_text(json.dumps(EIGHT_BODIES), encoding="utf-8")
         scenes = {
-            "example_car (4 bodies)": str(levels_dir() / "kinetix" / "example_car.json"),
+            "example_car (4 bodies)": str(levels_dir() / "examples" / "example_car.json"),
             "eight_bodies (8 bodies)": str(eight),
         }
         print(f"{args.steps} agent steps of {args.substeps} x 1/60 s, random actions; cost = time per step / raw")

@@ -13,7 +13,9 @@ stores each level's record in ``levels/kinetix/validation/<name>.json`` (a rerun
 recorded plans first, so it mostly replays). ``--all`` also writes the Markdown table to
 ``levels/kinetix/VALIDATION.md``; ``--baselines`` adds the Kinetix baselines (random, fixed-best
 and solver agents through :func:`cicrl_bench.evaluate` on ``CICRL/Kinetix-NS-v0``,
-``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame.
+``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame;
+``--records DIR`` reads and writes the records in another folder (for quick ``--draws``
+iterations while designing).
 Run it from the checkout root (``PYTHONPATH=.`` when the package is not installed).
 """
 
@@ -23,7 +25,7 @@ import argparse
 import sys
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from cicrl_bench.kinetix.level import load
@@ -99,17 +101,49 @@ def table(checks: list[LevelCheck]) -> str:
     return head + "\n".join(rows) + "\n"
 
 
-def run_one(path: Path, draws: int | None, budget: int, seed: int, write: bool, quiet: bool) -> LevelCheck:
+def baselines(lifetimes: int = 64, seed: int = 0) -> str:
+    """The Kinetix baselines row (random, fixed-best, solver) on the test split, as Markdown."""
+    import gymnasium as gym
+
+    import cicrl_bench
+    from cicrl_bench.kinetix.agents import FixedBestAgent, SolverAgent
+    from cicrl_bench.metrics import bootstrap_ci
+
+    env_id = "CICRL/Kinetix-NS-v0"
+    kwargs = {"split": "test", "obs_mode": "symbolic"}
+    space = gym.make(env_id, **kwargs).action_space
+    rows = []
+    for agent in (cicrl_bench.RandomAgent(space), FixedBestAgent(), SolverAgent()):
+        result = cicrl_bench.evaluate(agent, env_id, num_lifetimes=lifetimes, seed=seed, env_kwargs=kwargs)
+        ci = bootstrap_ci(result.returns, result.dynamics, seed=seed)
+        m = result.metrics
+        cells = " | ".join(
+            f"{m[k]:+.3f} [{ci[k][0]:+.3f}, {ci[k][1]:+.3f}]"
+            for k in ("zs_return", "seq_return", "delta_in_context", "delta_switch", "delta_adapt")
+        )
+        rows.append(f"| {agent.name} | {result.successes.mean():.3f} | {cells} |")
+        print(rows[-1], flush=True)
+    return (
+        f'\n## Baselines\n\n`{env_id}`, `split="test"` (symbolic observations; these agents do not read them), '
+        f"{lifetimes} lifetimes × 25 episodes, seed {seed}; 95% bootstrap CIs over lifetimes.\n\n"
+        "| agent | success | ZS-Return | Seq-Return | Δ_In-Context | Δ_Switch | Δ_Adapt |\n"
+        "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+    )
+
+
+def run_one(
+    path: Path, draws: int | None, budget: int, seed: int, write: bool, quiet: bool, records: Path | None
+) -> LevelCheck:
     level = load(path)
-    record = load_record(level.name)
+    where = record_path(level.name) if records is None else records / f"{level.name}.json"
+    record = load_record(level.name, where)
     progress = None if quiet else (lambda line: print("  ..", line, file=sys.stderr, flush=True))
     check = check_level(level, draws=draws, budget=budget, seed=seed, record=record, progress=progress)
     if write:
-        if draws is not None:
-            raise SystemExit("--write stores full checks only; drop --draws")
-        target = record_path(level.name)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(check.to_record().dumps(), encoding="utf-8")
+        if draws is not None and records is None:
+            raise SystemExit("--write with --draws needs --records DIR (the shipped records hold full checks only)")
+        where.parent.mkdir(parents=True, exist_ok=True)
+        where.write_text(check.to_record().dumps(), encoding="utf-8")
     return check
 
 
@@ -136,8 +170,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=int, default=3000, help="solver episodes per physics (default 3000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="levels checked in parallel processes")
-    parser.add_argument("--write", action="store_true", help="store the validation records (and, with --all, the table)")
+    parser.add_argument("--write", action="store_true", help="store the records (and, with --all, the table)")
     parser.add_argument("--baselines", action="store_true", help="also evaluate the Kinetix baselines (with --all)")
+    parser.add_argument("--records", type=Path, default=None, help="read and write records here instead")
     parser.add_argument("--png", type=Path, default=None, help="save each level's first frame in this folder")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
@@ -145,14 +180,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.png is not None:
         save_first_frames(paths, args.png)
     started = time.perf_counter()
-    jobs = [(p, args.draws, args.budget, args.seed, args.write, args.quiet) for p in paths]
+    jobs = [(p, args.draws, args.budget, args.seed, args.write, args.quiet, args.records) for p in paths]
+    checks = []
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as pool:
-            checks = list(pool.map(run_one, *zip(*jobs)))
+            for future in as_completed([pool.submit(run_one, *job) for job in jobs]):
+                checks.append(future.result())
+                print(report(checks[-1]), flush=True)
     else:
-        checks = [run_one(*job) for job in jobs]
-    for check in checks:
-        print(report(check), flush=True)
+        for job in jobs:
+            checks.append(run_one(*job))
+            print(report(checks[-1]), flush=True)
     failed = [c.level.name for c in checks if not c.passed]
     print(f"\n{len(checks) - len(failed)}/{len(checks)} levels pass ({time.perf_counter() - started:.0f} s)")
     if failed:
@@ -160,10 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.all:
         text = table(checks)
         print("\n" + text)
+        extra = baselines() if args.baselines else ""
+        print(extra)
         if args.write:
-            from kinetix_baselines import baselines_markdown  # type: ignore[import-not-found]
-
-            extra = baselines_markdown() if args.baselines else ""
             TABLE.write_text(HEADER + text + extra, encoding="utf-8")
     return 1 if failed else 0
 

@@ -28,7 +28,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "levels" / "kinetix" / "physics" / "test_profiles.json")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    doc = profiles_to_json([sample_profile(rng) for _ in range(args.count)], seed=args.seed, version=TEST_PHYSICS_VERSION)
+    doc = profiles_to_json(
+        [sample_profile(rng) for _ in range(args.count)], seed=args.seed, version=TEST_PHYSICS_VERSION
+    )
     head = {k: v for k, v in doc.items() if k != "profiles"}
     lines = [json.dumps(p, separators=(",", ":")) for p in doc["profiles"]]
     text = json.dumps(head, separators=(", ", ": "))[:-1] + ', "profiles": [\n' + ",\n".join(lines) + "\n]}\n"

@@ -13,8 +13,8 @@ from cicrl_bench.kinetix.controller_params import CONTROLLER_PARAMS
 from cicrl_bench.kinetix.generator import generate_level
 from cicrl_bench.resources import levels_dir
 
-LEVELS = sorted((levels_dir() / "kinetix").glob("*.json"))
-EXAMPLE = levels_dir() / "kinetix" / "example_car.json"
+EXAMPLE = levels_dir() / "examples" / "example_car.json"
+LEVELS = [*sorted((levels_dir() / "kinetix").glob("*.json")), EXAMPLE]
 SCHEMA = Path(lv.__file__).with_name("level.schema.json")
 
 

@@ -13,7 +13,7 @@ from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 PATHS = sorted(LEVEL_DIR.glob("*.json"))
-DESIGNED = [p for p in PATHS if p.stem != "example_car"]
+DESIGNED = PATHS
 ZERO = np.zeros(ACTION_LOW.shape)
 
 
@@ -23,7 +23,8 @@ def idle(sim):
 
 def test_enough_levels_ship():
     assert len(DESIGNED) >= 20
-    assert (LEVEL_DIR / "example_car.json").exists()
+    assert not (LEVEL_DIR / "example_car.json").exists()
+    assert (LEVEL_DIR.parent / "examples" / "example_car.json").exists()
 
 
 @pytest.mark.parametrize("path", PATHS, ids=lambda p: p.stem)

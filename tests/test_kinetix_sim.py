@@ -103,7 +103,7 @@ def test_actions_are_validated():
 
 
 def test_motors_drive_the_car_and_the_stored_solution_works():
-    level = lv.load(levels_dir() / "kinetix" / "example_car.json")
+    level = lv.load(levels_dir() / "examples" / "example_car.json")
     forward, backward = sim_of(level), sim_of(level)
     for _ in range(30):
         forward.step([1, 0, 0, 0, 0, 0])

@@ -13,6 +13,7 @@ from cicrl_bench.kinetix.world import KinetixWorld
 from cicrl_bench.resources import levels_dir
 
 LEVELS = sorted((levels_dir() / "kinetix").glob("*.json"))
+EXAMPLE_CAR = str(levels_dir() / "examples" / "example_car.json")
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -84,7 +85,7 @@ def test_make_dynamics_and_ids():
 def test_physics_stays_out_of_the_observation():
     rng = np.random.default_rng(0)
     for mode in ("pixels", "symbolic"):
-        world = KinetixWorld(split="test", levels=["example_car"], obs_mode=mode)
+        world = KinetixWorld(split="test", levels=[EXAMPLE_CAR], obs_mode=mode)
         world.begin_lifetime(rng)
         first = world.reset_world(world.make_dynamics({}, rng), rng)
         second = world.reset_world(world.make_dynamics({"alpha": 1.0, "regime": 3}, rng), rng)
@@ -103,7 +104,7 @@ def test_train_layout_changes_every_level_every_episodes():
 
 
 def test_blow_up_keeps_the_last_valid_observation():
-    world = KinetixWorld(split="test", levels=["example_car"], obs_mode="symbolic")
+    world = KinetixWorld(split="test", levels=[EXAMPLE_CAR], obs_mode="symbolic")
     rng = np.random.default_rng(0)
     world.begin_lifetime(rng)
     world.reset_world(world.make_dynamics({}, rng), rng)
@@ -115,7 +116,7 @@ def test_blow_up_keeps_the_last_valid_observation():
 
 
 def test_render_and_spaces():
-    world = KinetixWorld(split="test", levels=["example_car"], image_size=64)
+    world = KinetixWorld(split="test", levels=[EXAMPLE_CAR], image_size=64)
     assert world.observation_space.shape == (64, 64, 3) and world.action_space.shape == (6,)
     assert world.action_space.low.tolist() == [-1, -1, -1, -1, 0, 0]
     rng = np.random.default_rng(0)
@@ -160,7 +161,7 @@ def test_bad_arguments_name_the_argument(kwargs, error, field):
 def test_numpy_scalars_are_accepted_like_python_scalars():
     world = KinetixWorld(
         split="test",
-        levels=["example_car"],
+        levels=[EXAMPLE_CAR],
         dense_reward=np.float32(0.2),
         image_size=np.int64(64),
         substeps=np.int32(2),

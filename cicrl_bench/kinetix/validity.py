@@ -432,10 +432,22 @@ def check_level(
     served_keys = [_key_profile(i) for i in served]
     best: Plan | None = None
     best_wins: dict[str, bool] = {}
-    for plan in pool:
-        wins = {k: outcome(plan, k).success for k in served_keys}
-        if best is None or sum(wins.values()) > sum(best_wins.values()):
-            best, best_wins = plan, wins
+
+    def known_wins(plan: Plan) -> int:
+        tag = json.dumps(plan.to_json(), sort_keys=True)
+        return sum(cache[(tag, k)].success for k in served_keys if (tag, k) in cache)
+
+    # the plans that already won most are played first, so that the others can stop early
+    for plan in sorted(pool, key=known_wins, reverse=True):
+        # a plan stops being played once it can no longer beat the best so far
+        wins: dict[str, bool] = {}
+        for n, k in enumerate(served_keys):
+            if best is not None and sum(wins.values()) + len(served_keys) - n <= sum(best_wins.values()):
+                break
+            wins[k] = outcome(plan, k).success
+        else:
+            if best is None or sum(wins.values()) > sum(best_wins.values()):
+                best, best_wins = plan, wins
     say(f"{level.name}: fixed-best pool of {len(pool)} plans evaluated ({count[0]} episodes)")
 
     nominal = PhysicsProfile(level.physics)
