@@ -222,7 +222,7 @@ def test_drift_is_linear_between_start_and_end(alpha):
     assert set(got) == set(ph.DRIFT_PARAMETERS)
     for k, v in got.items():
         assert v == pytest.approx(ph.DRIFT_START[k] + alpha * (ph.DRIFT_END[k] - ph.DRIFT_START[k]))
-    assert ph.DRIFT_START["friction"] == 0.1 and ph.DRIFT_END["friction"] == 1.5
+    assert ph.DRIFT_START["friction"] == 0.3 and ph.DRIFT_END["friction"] == 1.5
     _, fr, rest = p.objects([1.0], [0.7], [0.9])
     assert fr[0] == 0.7 and rest[0] == p.restitution
     assert p.boundary() == (ph.BOUNDARY_FRICTION, p.restitution)  # the floor and walls bounce too

@@ -58,9 +58,13 @@ level's values, and the floor and walls draw a friction and a restitution of the
 
 Drift (the CICRL paper, C.2.1): :func:`drift_physics` interpolates the seven drifting
 parameters ``p = p_min + α (p_max − p_min)`` between :data:`DRIFT_START` and :data:`DRIFT_END`,
-all inside Table 4's ranges. ``friction`` drifts the global base friction (0.1 → 1.5, as the
-paper says); ``restitution`` sets the restitution of every body, the floor and the walls.
-Densities and per-body frictions stay as the level writes them.
+all inside Table 4's ranges and chosen so that every α satisfies the feasibility rules of every
+test level (:mod:`cicrl_bench.kinetix.feasibility`; a test checks it): ``friction`` drifts the
+global base friction from 0.3 (not the paper's example of 0.1, under which wheels and feet get
+too little traction to climb) to 1.5, thruster power from 10 (a thruster of power 1 then lifts
+its body against gravity 4) to 40 m/s², gravity from 4 (things still fall) to 16;
+``restitution`` sets the restitution of every body, the floor and the walls. Densities and
+per-body frictions stay as the level writes them.
 """
 
 from __future__ import annotations
@@ -122,12 +126,12 @@ MOTOR_SPEED_RANGE = (3.0, 9.0)
 #: The seven drifting parameters of the CICRL paper's C.2.1 at α = 0 and α = 1.
 DRIFT_START: dict[str, float] = {
     "gravity": 4.0,
-    "friction": 0.1,
+    "friction": 0.3,
     "motor_power": 200.0,
     "restitution": 0.0,
     "joint_stiffness": 0.2,
     "motor_speed": 3.0,
-    "thruster_power": 2.5,
+    "thruster_power": 10.0,
 }
 DRIFT_END: dict[str, float] = {
     "gravity": 16.0,
