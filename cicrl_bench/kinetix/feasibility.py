@@ -112,6 +112,15 @@ class _Scene:
                 out.append((t.slot, force * math.cos(angle), force * math.sin(angle)))
         return out
 
+    def reach(self, i: int, point: tuple[float, float]) -> float:
+        """Largest distance from ``point`` to body ``i``'s shape at the start."""
+        spec = self.level.bodies[i]
+        px, py = spec.position
+        if spec.vertices is None:
+            return math.hypot(px - point[0], py - point[1]) + float(spec.radius or 0.0)
+        c, s = math.cos(spec.angle), math.sin(spec.angle)
+        return max(math.hypot(px + c * x - s * y - point[0], py + s * x + c * y - point[1]) for x, y in spec.vertices)
+
     def contact_friction(self, i: int) -> float:
         return self.profile.globals.base_friction * math.hypot(float(self.friction[i]), self.boundary_friction)
 
@@ -158,6 +167,10 @@ class _Scene:
         if quantity == "joint_speed":
             return abs(motor.speed) * g.motor_speed
         a = self.index[joint.a]
+        if quantity == "tip_range":
+            reach = max(self.reach(x, joint.anchor) for x in self.component(i, skip_joint=k) if x != a)
+            speed = abs(motor.speed) * g.motor_speed * reach
+            return math.inf if g.gravity == 0.0 else speed * speed / g.gravity
         inv = sum(0.0 if self.level.bodies[x].fixed else 1.0 / self.inertia[x][1] for x in (a, i))
         torque_cap = g.motor_power * motor.power / inv
         load_side = [x for x in self.component(i, skip_joint=k) if x != a]

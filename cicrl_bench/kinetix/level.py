@@ -112,7 +112,7 @@ their meaning: :mod:`cicrl_bench.kinetix.feasibility`)::
 
     "quantity": "thrust_to_weight"   required, a name of feasibility.QUANTITIES
     "body": "rocket"                 required for per-body quantities (a body id), else not allowed;
-                                     motor_to_load and joint_speed need the b of one motorised joint
+                                     motor_to_load, joint_speed, tip_range: the b of one motor joint
     "min": 1.2                       optional, inclusive lower bound
     "max": 20.0                      optional, inclusive upper bound (at least one bound; min <= max)
     "reason": "one line"             required, why the level needs it (at most 200 characters)

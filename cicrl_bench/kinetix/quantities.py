@@ -44,7 +44,12 @@ profile's per-object draws, Table 4's meaning in :mod:`cicrl_bench.kinetix.physi
     when they are held out horizontally (their mass times gravity times the distance of their
     centre of mass from the anchor at the start); infinite if that torque is 0;
 ``joint_speed`` (body)
-    the top speed of that motor, ``|speed| · motor_speed`` (rad/s).
+    the top speed of that motor, ``|speed| · motor_speed`` (rad/s);
+``tip_range`` (body)
+    for a launcher arm (the ``b`` of one motorised joint): ``v² / gravity`` (m), the ballistic
+    range on flat ground of a point thrown at 45° with the speed ``v = joint_speed · r`` of the
+    point of ``b``'s side farthest from the anchor (distance ``r`` at the start); infinite
+    without gravity. It bounds how far the arm can throw whatever it carries.
 
 This module is data only (the level format checks rules against it); the values are computed by
 :mod:`cicrl_bench.kinetix.feasibility`.
@@ -78,12 +83,13 @@ BODY_QUANTITIES = (
     "push_to_friction",
     "motor_to_load",
     "joint_speed",
+    "tip_range",
 )
 QUANTITIES = GLOBAL_QUANTITIES + BODY_QUANTITIES
 
 
 #: Per-body quantities of the motor that turns the body.
-MOTOR_QUANTITIES = ("motor_to_load", "joint_speed")
+MOTOR_QUANTITIES = ("motor_to_load", "joint_speed", "tip_range")
 
 
 @dataclass(frozen=True)
