@@ -8,6 +8,10 @@ Every shipped level, writing the records, the per-level table and the baselines:
 
     python scripts/check_kinetix_levels.py --all --write --workers 2 --baselines
 
+The table (and baselines) from the stored records, without rerunning the checks::
+
+    python scripts/check_kinetix_levels.py --table --baselines
+
 Criteria, thresholds and the record format: :mod:`cicrl_bench.kinetix.validity`. ``--write``
 stores each level's record in ``levels/kinetix/validation/<name>.json`` (a rerun tries the
 recorded plans first, so it mostly replays). ``--all`` also writes the Markdown table to
@@ -79,26 +83,39 @@ def report(check: LevelCheck) -> str:
     return "\n".join(lines)
 
 
-def table(checks: list[LevelCheck]) -> str:
-    """The published per-level Markdown table."""
+def table(summaries: dict[str, dict]) -> str:
+    """The published per-level Markdown table, from each level's summary (:meth:`LevelCheck.summary`)."""
     head = (
         "| level | size | category | served | solver % (NS) | fixed-best % | gap | random % i.i.d. nominal / NS "
         "| random % piecewise nominal / NS | do-nothing | drift regimes solved | pass |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
-    for c in sorted(checks, key=lambda c: ("SML".index(c.level.size), c.level.name)):
-        r = c.random
-        regimes = sum(s == t and t > 0 for s, t in c.regimes())
-        total = sum(t > 0 for _, t in c.regimes())
+    for name, s in sorted(summaries.items(), key=lambda kv: ("SML".index(kv[1]["size"]), kv[0])):
+        r = s["random"]
+        regimes = sum(solved == total and total > 0 for solved, total in s["drift_regimes"])
+        total = sum(t > 0 for _, t in s["drift_regimes"])
         rows.append(
-            f"| {c.level.name} | {c.level.size} | {c.level.category or ''} | {len(c.served)} "
-            f"| {100 * c.solver_rate:.0f} | {100 * c.fixed_rate:.0f} | {100 * c.gap:.0f} "
+            f"| {name} | {s['size']} | {s['category'] or ''} | {s['served']} "
+            f"| {100 * s['solver']:.0f} | {100 * s['fixed_best']:.0f} | {100 * s['gap']:.0f} "
             f"| {pct(*r['iid/nominal'])} / {pct(*r['iid/served'])} "
             f"| {pct(*r['piecewise/nominal'])} / {pct(*r['piecewise/served'])} "
-            f"| {len(c.do_nothing_wins)} | {regimes}/{total} | {'yes' if c.passed else 'no'} |"
+            f"| {s['do_nothing_wins']} | {regimes}/{total} | {'yes' if s['passed'] else 'no'} |"
         )
     return head + "\n".join(rows) + "\n"
+
+
+def recorded_summaries(paths: list[Path]) -> dict[str, dict]:
+    """Each level's summary from its stored record; refuses a missing or stale record."""
+    out = {}
+    for path in paths:
+        level = load(path)
+        record = load_record(level.name)
+        problem = "no record" if record is None else record.stale(level)
+        if problem or record is None:
+            raise SystemExit(f"{path}: {problem}; run --level {path} --write first")
+        out[level.name] = record.summary
+    return out
 
 
 def baselines(lifetimes: int = 64, seed: int = 0) -> str:
@@ -166,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--level", type=Path, action="append", help="a level file (repeatable)")
     which.add_argument("--all", action="store_true", help="every level in levels/kinetix")
+    which.add_argument("--table", action="store_true", help="write VALIDATION.md from the stored records (no rerun)")
     parser.add_argument("--draws", type=int, default=None, help="check only the first N served profiles (quick)")
     parser.add_argument("--budget", type=int, default=3000, help="solver episodes per physics (default 3000)")
     parser.add_argument("--seed", type=int, default=0)
@@ -176,7 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--png", type=Path, default=None, help="save each level's first frame in this folder")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
-    paths = sorted(LEVEL_DIR.glob("*.json")) if args.all else args.level
+    paths = sorted(LEVEL_DIR.glob("*.json")) if (args.all or args.table) else args.level
+    if args.table:
+        text = table(recorded_summaries(paths))
+        print(text)
+        write_table(text, args.baselines)
+        return 0
     if args.png is not None:
         save_first_frames(paths, args.png)
     started = time.perf_counter()
@@ -196,19 +219,24 @@ def main(argv: list[str] | None = None) -> int:
     if failed:
         print("failing:", ", ".join(failed))
     if args.all:
-        text = table(checks)
+        text = table({c.level.name: c.summary() for c in checks})
         print("\n" + text)
-        extra = baselines() if args.baselines else ""
-        print(extra)
         if args.write:
-            TABLE.write_text(HEADER + text + extra, encoding="utf-8")
+            write_table(text, args.baselines)
     return 1 if failed else 0
+
+
+def write_table(text: str, with_baselines: bool) -> None:
+    extra = baselines() if with_baselines else ""
+    TABLE.write_text(HEADER + text + extra, encoding="utf-8")
+    print(f"wrote {TABLE}")
 
 
 HEADER = """# Kinetix-NS test levels: validation
 
-Generated by `python scripts/check_kinetix_levels.py --all --write --baselines`; criteria in
-`cicrl_bench/kinetix/validity.py`. *served*: shipped test physics profiles (of 64) that satisfy
+Generated by `python scripts/check_kinetix_levels.py --table --baselines` from the per-level records in
+`validation/` (each written by `--level <file> --write`; `--all --write --baselines` reruns every
+check first); criteria in `cicrl_bench/kinetix/validity.py`. *served*: shipped test physics profiles (of 64) that satisfy
 the level's feasibility rules; *solver %*: share of them the physics-aware reference solver wins;
 *fixed-best %*: share the best single fixed policy of the candidate pool wins; *gap*: their
 difference in points (at least 25); *random*: uniformly random actions (i.i.d. per step /

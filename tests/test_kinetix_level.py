@@ -201,7 +201,12 @@ def test_controller_defaults_are_filled_in_and_round_trip(tmp_path):
     assert set(level.solution.params) == set(CONTROLLER_PARAMS["follow_path"])
     lv.save(level, tmp_path / "maze.json")
     assert lv.load(tmp_path / "maze.json") == level
-    hover = lv.load(levels_dir() / "kinetix" / "thrust_balance.json").solution.params
+    data = example_dict()
+    data["solution"] = {
+        "controller": "hover",
+        "params": {"body": "chassis", "left_slot": 0, "right_slot": 1, "target_x": 2.5, "thrust": 0.5},
+    }
+    hover = lv.loads(json.dumps(data)).solution.params
     assert hover["angle_gain"] == CONTROLLER_PARAMS["hover"]["angle_gain"].default
 
 

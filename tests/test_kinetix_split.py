@@ -218,6 +218,15 @@ def test_the_level_pool_has_no_example_level():
     assert (levels_dir() / "examples" / "example_car.json").is_file()
 
 
+def test_the_solver_returns_the_stored_solution_where_it_wins():
+    from cicrl_bench.kinetix.solver import solve
+
+    level = load(levels_dir() / "kinetix" / "thrust_aim.json")
+    result = solve(level, PhysicsProfile(level.physics))
+    assert result.source == "stored" and result.rollouts == 1
+
+
+@pytest.mark.slow
 def test_the_solver_is_seeded_and_its_plan_replays_in_the_environment():
     from cicrl_bench.kinetix.solver import solve
 

@@ -8,12 +8,12 @@ order, until one wins:
 1. the ``hints`` it is given (e.g. plans that won neighbouring profiles), then the level's
    stored solution and its retimed variants (:func:`stored_variants`);
 2. for a level whose stored solution is a scripted controller, a random search over the
-   controller's numeric parameters around the stored ones (feedback controllers are what
-   solves unstable systems such as a pole on a cart);
+   controller's numeric parameters around the stored ones, restarted while half the budget
+   lasts (feedback controllers are what solves unstable systems such as a pole on a cart);
 3. a seeded cross-entropy planner over open-loop piecewise-constant action segments (hold 16,
-   then 8, then 32 steps per segment), each candidate played in the simulator; candidates are
-   scored by success, else by how close the green and blue bodies came (minus a penalty for
-   touching red).
+   then 8, then 32 steps per segment, restarted in that order while the budget lasts), each
+   candidate played in the simulator; candidates are scored by success, else by how close the
+   green and blue bodies came (minus a penalty for touching red).
 
 Plans are compact: a segment plan stores only the action entries the level drives (motor
 slots of its motors, thruster slots of its thrusters), each a multiple of :data:`ACTION_GRID`,
@@ -23,6 +23,7 @@ Everything is seeded: the same level, profile, seed and hints give the same plan
 
 from __future__ import annotations
 
+import itertools
 import math
 import zlib
 from collections.abc import Iterable, Iterator, Mapping
@@ -307,17 +308,23 @@ def solve(
     rng = _seed(level, key, seed)
     base = stored_plan(level)
     if base is not None and base.controller is not None:
-        for plan in _controller_search(base, rng, attempt):
+        for plan in _controller_search(base, rng, attempt, lambda: rollouts < budget // 2):
             return SolveResult(plan, "controller", rollouts, best)
     for plan in _planner(level, rng, attempt, lambda: rollouts < budget):
         return SolveResult(plan, "planner", rollouts, best)
     return SolveResult(None, "none", rollouts, best)
 
 
-def _controller_search(base: Plan, rng: np.random.Generator, attempt) -> Iterator[Plan]:
-    """Random search over a controller's numeric parameters, re-centred on the best so far; yields a winner."""
+def _controller_search(base: Plan, rng: np.random.Generator, attempt, budget_left) -> Iterator[Plan]:
+    """Random search over a controller's numeric parameters, re-centred on the best so far and restarted
+    from the stored parameters while the budget lasts; yields a winner."""
     specs = CONTROLLER_PARAMS[base.controller or ""]
     numeric = [k for k, s in specs.items() if s.kind == "number" and s.lo is not None and s.hi is not None]
+    while budget_left():
+        yield from _controller_rounds(base, specs, numeric, rng, attempt)
+
+
+def _controller_rounds(base: Plan, specs, numeric, rng: np.random.Generator, attempt) -> Iterator[Plan]:
     centre, centre_score = dict(base.params), -math.inf
     for log_sigma, add_sigma in _CONTROLLER_ROUNDS:
         round_best, round_score = centre, centre_score
@@ -348,7 +355,9 @@ def _planner(level: Level, rng: np.random.Generator, attempt, budget_left) -> It
         return
     low = np.array([ACTION_LOW[s] for s in slots])
     high = np.array([ACTION_HIGH[s] for s in slots])
-    for hold in PLANNER_HOLDS:
+    for hold in itertools.cycle(PLANNER_HOLDS):
+        if not budget_left():
+            return
         segments = math.ceil(EPISODE_STEPS / hold)
         mean = np.tile((low + high) / 2.0, (segments, 1))
         std = np.tile((high - low) / 2.0, (segments, 1))

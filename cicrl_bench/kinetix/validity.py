@@ -456,8 +456,8 @@ def check_level(
         for where in ("nominal", "served"):
             rng = _seed(level, seed, 1 + 2 * (hold > 1) + (where == "served"))
             won_episodes = 0
-            for k in range(rollouts):
-                profile = by_index[served[k % len(served)]] if where == "served" and served else nominal
+            for episode in range(rollouts):
+                profile = by_index[served[episode % len(served)]] if where == "served" and served else nominal
                 won_episodes += play(level, profile, _random_policy(rng, hold)).success
             random[f"{kind}/{where}"] = (won_episodes, rollouts)
             count[0] += rollouts
