@@ -54,10 +54,21 @@ def test_doing_nothing_does_not_succeed(path):
     assert not success
 
 
-def test_some_levels_can_be_lost():
-    """Red hazards are live: idling already loses several levels."""
-    lost = [p.stem for p in DESIGNED if run_policy(load(p), idle)[0] == -1.0]
-    assert len(lost) >= 3, lost
+@pytest.mark.parametrize("path", DESIGNED, ids=lambda p: p.stem)
+def test_red_hazards_are_live(path):
+    """Random play touches red in some episode of every level that has a red body."""
+    level = load(path)
+    if not any(b.role == "red" for b in level.bodies):
+        pytest.skip("no red body")
+    rng = np.random.default_rng(sum(path.stem.encode()))
+    held = []
+
+    def random_16(sim):
+        if sim.steps % 16 == 0:
+            held[:] = [rng.uniform(ACTION_LOW, ACTION_HIGH)]
+        return held[0]
+
+    assert any(run_policy(level, random_16)[0] == -1.0 for _ in range(20))
 
 
 @pytest.mark.parametrize("path", DESIGNED, ids=lambda p: p.stem)
