@@ -22,7 +22,9 @@ class KinetixEnv(LifetimeEnv):
     paper's Table 4) is resampled by the schedule (``random``, ``static``, ``dr``) or drifts
     along α_t (``linear``, ``step``, ``sinus``, ``sawtooth``), unannounced. Training levels are
     procedural (the layout changes every ``level_every`` inner episodes); ``split="test"`` plays
-    one human-designed level per lifetime.
+    one human-designed level per lifetime, and its random profiles are drawn from a shipped,
+    versioned set of Table 4 draws that satisfy the level's feasibility rules, so the same
+    physics recurs across lifetimes (training draws fresh profiles).
 
     ```python
     import gymnasium as gym

@@ -10,8 +10,9 @@ order, until one wins:
 2. for a level whose stored solution is a scripted controller, a random search over the
    controller's numeric parameters around the stored ones, restarted while half the budget
    lasts (feedback controllers are what solves unstable systems such as a pole on a cart);
-3. a seeded cross-entropy planner over open-loop piecewise-constant action segments (hold 16,
-   then 8, then 32 steps per segment, restarted in that order while the budget lasts), each
+3. a seeded cross-entropy planner over open-loop piecewise-constant action segments — first
+   around a given warm-start plan, then from scratch with hold 16, then 8, then 32 steps per
+   segment, restarted in that order while the budget lasts — each
    candidate played in the simulator; candidates are scored by success, else by how close the
    green and blue bodies came (minus a penalty for touching red).
 
@@ -275,12 +276,14 @@ def solve(
     budget: int = 4000,
     substeps: int = 2,
     try_stored: bool = True,
+    warm: Plan | None = None,
 ) -> SolveResult:
     """Find a plan that wins ``level`` under ``profile`` (see the module docstring for the order of attempts).
 
     ``seed`` and ``key`` (e.g. the profile's index) seed the search; ``budget`` caps the number of
     episodes played by the random searches; ``try_stored=False`` skips the stored solution and its
-    variants (for a caller that tried them already).
+    variants (for a caller that tried them already); ``warm`` (a segment plan, e.g. the one that
+    came closest among plans that won other physics) is where the planner searches first.
     """
     seed = check_int("seed", seed, minimum=0)
     key = check_int("key", key, minimum=0)
@@ -310,7 +313,7 @@ def solve(
     if base is not None and base.controller is not None:
         for plan in _controller_search(base, rng, attempt, lambda: rollouts < budget // 2):
             return SolveResult(plan, "controller", rollouts, best)
-    for plan in _planner(level, rng, attempt, lambda: rollouts < budget):
+    for plan in _planner(level, rng, attempt, lambda: rollouts < budget, warm):
         return SolveResult(plan, "planner", rollouts, best)
     return SolveResult(None, "none", rollouts, best)
 
@@ -348,36 +351,51 @@ def _controller_rounds(base: Plan, specs, numeric, rng: np.random.Generator, att
         centre, centre_score = round_best, round_score
 
 
-def _planner(level: Level, rng: np.random.Generator, attempt, budget_left) -> Iterator[Plan]:
-    """Cross-entropy search over open-loop segment plans; yields the first winner."""
+def _planner(level: Level, rng: np.random.Generator, attempt, budget_left, warm: Plan | None) -> Iterator[Plan]:
+    """Cross-entropy search over open-loop segment plans, first around ``warm`` if given; yields the first winner."""
     slots = active_slots(level)
     if not slots:
         return
     low = np.array([ACTION_LOW[s] for s in slots])
     high = np.array([ACTION_HIGH[s] for s in slots])
+    if warm is not None and warm.controller is None and warm.delay == 0 and warm.values:
+        segments = math.ceil(EPISODE_STEPS / warm.hold)
+        mean = np.zeros((segments, len(slots)))
+        for k, row in enumerate(warm.values):
+            for s, v in zip(warm.slots, row):
+                if s in slots:
+                    mean[k, slots.index(s)] = v
+        yield from _cem(
+            warm.hold, mean, np.tile(0.25 * (high - low), (segments, 1)), slots, low, high, rng, attempt, budget_left
+        )
     for hold in itertools.cycle(PLANNER_HOLDS):
         if not budget_left():
             return
         segments = math.ceil(EPISODE_STEPS / hold)
         mean = np.tile((low + high) / 2.0, (segments, 1))
         std = np.tile((high - low) / 2.0, (segments, 1))
-        for _ in range(_ITERATIONS):
-            scored = []
-            for _ in range(_POPULATION):
-                if not budget_left():
-                    return
-                x = np.clip(mean + std * rng.standard_normal(mean.shape), low, high)
-                values = tuple(tuple(_on_grid(v, s) for v, s in zip(row, slots)) for row in x)
-                plan = Plan(hold=hold, slots=slots, values=values)
-                outcome = attempt(plan)
-                if outcome.success:
-                    yield _trimmed(plan, outcome.steps)
-                    return
-                scored.append((outcome.score, np.asarray(values)))
-            scored.sort(key=lambda item: -item[0])
-            elite = np.stack([v for _, v in scored[:_ELITES]])
-            mean = elite.mean(axis=0)
-            std = np.maximum(elite.std(axis=0), 0.05 * (high - low))
+        yield from _cem(hold, mean, std, slots, low, high, rng, attempt, budget_left)
+
+
+def _cem(hold, mean, std, slots, low, high, rng, attempt, budget_left) -> Iterator[Plan]:
+    """:data:`_ITERATIONS` cross-entropy iterations from ``mean``/``std``; yields a winner if one is found."""
+    for _ in range(_ITERATIONS):
+        scored = []
+        for _ in range(_POPULATION):
+            if not budget_left():
+                return
+            x = np.clip(mean + std * rng.standard_normal(mean.shape), low, high)
+            values = tuple(tuple(_on_grid(v, s) for v, s in zip(row, slots)) for row in x)
+            plan = Plan(hold=hold, slots=slots, values=values)
+            outcome = attempt(plan)
+            if outcome.success:
+                yield _trimmed(plan, outcome.steps)
+                return
+            scored.append((outcome.score, np.asarray(values)))
+        scored.sort(key=lambda item: -item[0])
+        elite = np.stack([v for _, v in scored[:_ELITES]])
+        mean = elite.mean(axis=0)
+        std = np.maximum(elite.std(axis=0), 0.05 * (high - low))
 
 
 def _trimmed(plan: Plan, steps: int) -> Plan:

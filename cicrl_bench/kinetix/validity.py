@@ -113,6 +113,10 @@ def _key_alpha(alpha: float) -> str:
     return f"alpha:{alpha!r}"
 
 
+def _tag(plan: Plan) -> str:
+    return json.dumps(plan.to_json(), sort_keys=True)
+
+
 def _idle(sim) -> np.ndarray:
     return _ZERO
 
@@ -414,7 +418,10 @@ def check_level(
         first = [record.plan_for(key)] if record is not None and record.plan_for(key) is not None else []
         won = next((p for p in [*first, *pool] if p is not None and outcome(p, key).success), None)
         if won is None:
-            result = solve(level, physics[key], seed=seed, key=n, budget=budget, try_stored=False)
+            # the planner starts around the plan that came closest under this physics
+            tried = [p for p in pool if p.controller is None and (_tag(p), key) in cache]
+            warm = max(tried, key=lambda p: cache[(_tag(p), key)].score, default=None)
+            result = solve(level, physics[key], seed=seed, key=n, budget=budget, try_stored=False, warm=warm)
             count[0] += result.rollouts
             won = result.plan
             if won is not None:
