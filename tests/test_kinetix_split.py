@@ -96,7 +96,7 @@ def test_every_level_is_served_enough_profiles_and_rejects_only_by_its_rules(lev
         assert len(served) == 64
 
 
-def test_dynamics_recur_across_test_lifetimes_with_the_same_id_in_any_process():
+def test_dynamics_recur_across_test_lifetimes_under_ids_that_name_the_profile():
     env = gym.make("CICRL/Kinetix-NS-v0", split="test", obs_mode="symbolic", episodes=25)
     lifetimes = []
     for seed in range(12):
@@ -107,9 +107,11 @@ def test_dynamics_recur_across_test_lifetimes_with_the_same_id_in_any_process():
     seen = Counter(i for ids in lifetimes for i in ids)
     assert sum(1 for k in seen.values() if k >= 2) >= 5, seen
     world = KinetixWorld(split="test", obs_mode="symbolic")
-    # the id names the set's version and the profile, nothing that depends on the process
+    # the id is a digest of the set's version and the profile's index, nothing process-dependent;
+    # saved results name the test dynamics by these ids, so they must not change within a version
     ids = {world.dynamics_id(p) for p in load_test_profiles()}
     assert len(ids) == 64 and set(seen) <= ids
+    assert world.dynamics_id(load_test_profiles()[0]) == 3105718641079162498
 
 
 def test_training_draws_fresh_profiles_never_a_shipped_one():
