@@ -13,8 +13,8 @@ from cicrl_bench.kinetix.controller_params import CONTROLLER_PARAMS
 from cicrl_bench.kinetix.generator import generate_level
 from cicrl_bench.resources import levels_dir
 
-LEVELS = sorted((levels_dir() / "kinetix").glob("*.json"))
-EXAMPLE = levels_dir() / "kinetix" / "example_car.json"
+EXAMPLE = levels_dir() / "examples" / "example_car.json"
+LEVELS = [*sorted((levels_dir() / "kinetix").glob("*.json")), EXAMPLE]
 SCHEMA = Path(lv.__file__).with_name("level.schema.json")
 
 
@@ -201,7 +201,12 @@ def test_controller_defaults_are_filled_in_and_round_trip(tmp_path):
     assert set(level.solution.params) == set(CONTROLLER_PARAMS["follow_path"])
     lv.save(level, tmp_path / "maze.json")
     assert lv.load(tmp_path / "maze.json") == level
-    hover = lv.load(levels_dir() / "kinetix" / "thrust_balance.json").solution.params
+    data = example_dict()
+    data["solution"] = {
+        "controller": "hover",
+        "params": {"body": "chassis", "left_slot": 0, "right_slot": 1, "target_x": 2.5, "thrust": 0.5},
+    }
+    hover = lv.loads(json.dumps(data)).solution.params
     assert hover["angle_gain"] == CONTROLLER_PARAMS["hover"]["angle_gain"].default
 
 

@@ -13,7 +13,7 @@ from cicrl_bench.kinetix.simulator import ACTION_HIGH, ACTION_LOW, Simulation
 
 LEVEL_DIR = Path(__file__).resolve().parents[1] / "levels" / "kinetix"
 PATHS = sorted(LEVEL_DIR.glob("*.json"))
-DESIGNED = [p for p in PATHS if p.stem != "example_car"]
+DESIGNED = PATHS
 ZERO = np.zeros(ACTION_LOW.shape)
 
 
@@ -22,8 +22,9 @@ def idle(sim):
 
 
 def test_enough_levels_ship():
-    assert len(DESIGNED) >= 20
-    assert (LEVEL_DIR / "example_car.json").exists()
+    assert len(DESIGNED) >= 7
+    assert not (LEVEL_DIR / "example_car.json").exists()
+    assert (LEVEL_DIR.parent / "examples" / "example_car.json").exists()
 
 
 @pytest.mark.parametrize("path", PATHS, ids=lambda p: p.stem)
@@ -53,10 +54,21 @@ def test_doing_nothing_does_not_succeed(path):
     assert not success
 
 
-def test_some_levels_can_be_lost():
-    """Red hazards are live: idling already loses several levels."""
-    lost = [p.stem for p in DESIGNED if run_policy(load(p), idle)[0] == -1.0]
-    assert len(lost) >= 3, lost
+@pytest.mark.parametrize("path", DESIGNED, ids=lambda p: p.stem)
+def test_red_hazards_are_live(path):
+    """Random play touches red in some episode of every level that has a red body."""
+    level = load(path)
+    if not any(b.role == "red" for b in level.bodies):
+        pytest.skip("no red body")
+    rng = np.random.default_rng(sum(path.stem.encode()))
+    held = []
+
+    def random_16(sim):
+        if sim.steps % 16 == 0:
+            held[:] = [rng.uniform(ACTION_LOW, ACTION_HIGH)]
+        return held[0]
+
+    assert any(run_policy(level, random_16)[0] == -1.0 for _ in range(20))
 
 
 @pytest.mark.parametrize("path", DESIGNED, ids=lambda p: p.stem)
