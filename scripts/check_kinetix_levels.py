@@ -8,12 +8,18 @@ Every shipped level, writing the records, the per-level table and the baselines:
 
     python scripts/check_kinetix_levels.py --all --write --workers 2 --baselines
 
+The table (and baselines) from the stored records, without rerunning the checks::
+
+    python scripts/check_kinetix_levels.py --table --baselines
+
 Criteria, thresholds and the record format: :mod:`cicrl_bench.kinetix.validity`. ``--write``
 stores each level's record in ``levels/kinetix/validation/<name>.json`` (a rerun tries the
 recorded plans first, so it mostly replays). ``--all`` also writes the Markdown table to
 ``levels/kinetix/VALIDATION.md``; ``--baselines`` adds the Kinetix baselines (random, fixed-best
 and solver agents through :func:`cicrl_bench.evaluate` on ``CICRL/Kinetix-NS-v0``,
-``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame.
+``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame;
+``--records DIR`` reads and writes the records in another folder (for quick ``--draws``
+iterations while designing).
 Run it from the checkout root (``PYTHONPATH=.`` when the package is not installed).
 """
 
@@ -23,7 +29,7 @@ import argparse
 import sys
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from cicrl_bench.kinetix.level import load
@@ -77,39 +83,84 @@ def report(check: LevelCheck) -> str:
     return "\n".join(lines)
 
 
-def table(checks: list[LevelCheck]) -> str:
-    """The published per-level Markdown table."""
+def table(summaries: dict[str, dict]) -> str:
+    """The published per-level Markdown table, from each level's summary (:meth:`LevelCheck.summary`)."""
     head = (
         "| level | size | category | served | solver % (NS) | fixed-best % | gap | random % i.i.d. nominal / NS "
         "| random % piecewise nominal / NS | do-nothing | drift regimes solved | pass |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
-    for c in sorted(checks, key=lambda c: ("SML".index(c.level.size), c.level.name)):
-        r = c.random
-        regimes = sum(s == t and t > 0 for s, t in c.regimes())
-        total = sum(t > 0 for _, t in c.regimes())
+    for name, s in sorted(summaries.items(), key=lambda kv: ("SML".index(kv[1]["size"]), kv[0])):
+        r = s["random"]
+        regimes = sum(solved == total and total > 0 for solved, total in s["drift_regimes"])
+        total = sum(t > 0 for _, t in s["drift_regimes"])
         rows.append(
-            f"| {c.level.name} | {c.level.size} | {c.level.category or ''} | {len(c.served)} "
-            f"| {100 * c.solver_rate:.0f} | {100 * c.fixed_rate:.0f} | {100 * c.gap:.0f} "
+            f"| {name} | {s['size']} | {s['category'] or ''} | {s['served']} "
+            f"| {100 * s['solver']:.0f} | {100 * s['fixed_best']:.0f} | {100 * s['gap']:.0f} "
             f"| {pct(*r['iid/nominal'])} / {pct(*r['iid/served'])} "
             f"| {pct(*r['piecewise/nominal'])} / {pct(*r['piecewise/served'])} "
-            f"| {len(c.do_nothing_wins)} | {regimes}/{total} | {'yes' if c.passed else 'no'} |"
+            f"| {s['do_nothing_wins']} | {regimes}/{total} | {'yes' if s['passed'] else 'no'} |"
         )
     return head + "\n".join(rows) + "\n"
 
 
-def run_one(path: Path, draws: int | None, budget: int, seed: int, write: bool, quiet: bool) -> LevelCheck:
+def recorded_summaries(paths: list[Path]) -> dict[str, dict]:
+    """Each level's summary from its stored record; refuses a missing or stale record."""
+    out = {}
+    for path in paths:
+        level = load(path)
+        record = load_record(level.name)
+        problem = "no record" if record is None else record.stale(level)
+        if problem or record is None:
+            raise SystemExit(f"{path}: {problem}; run --level {path} --write first")
+        out[level.name] = record.summary
+    return out
+
+
+def baselines(lifetimes: int = 64, seed: int = 0) -> str:
+    """The Kinetix baselines row (random, fixed-best, solver) on the test split, as Markdown."""
+    import gymnasium as gym
+
+    import cicrl_bench
+    from cicrl_bench.kinetix.agents import FixedBestAgent, SolverAgent
+    from cicrl_bench.metrics import bootstrap_ci
+
+    env_id = "CICRL/Kinetix-NS-v0"
+    kwargs = {"split": "test", "obs_mode": "symbolic"}
+    space = gym.make(env_id, **kwargs).action_space
+    rows = []
+    for agent in (cicrl_bench.RandomAgent(space), FixedBestAgent(), SolverAgent()):
+        result = cicrl_bench.evaluate(agent, env_id, num_lifetimes=lifetimes, seed=seed, env_kwargs=kwargs)
+        ci = bootstrap_ci(result.returns, result.dynamics, seed=seed)
+        m = result.metrics
+        cells = " | ".join(
+            f"{m[k]:+.3f} [{ci[k][0]:+.3f}, {ci[k][1]:+.3f}]"
+            for k in ("zs_return", "seq_return", "delta_in_context", "delta_switch", "delta_adapt")
+        )
+        rows.append(f"| {agent.name} | {result.successes.mean():.3f} | {cells} |")
+        print(rows[-1], flush=True)
+    return (
+        f'\n## Baselines\n\n`{env_id}`, `split="test"` (symbolic observations; these agents do not read them), '
+        f"{lifetimes} lifetimes × 25 episodes, seed {seed}; 95% bootstrap CIs over lifetimes.\n\n"
+        "| agent | success | ZS-Return | Seq-Return | Δ_In-Context | Δ_Switch | Δ_Adapt |\n"
+        "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+    )
+
+
+def run_one(
+    path: Path, draws: int | None, budget: int, seed: int, write: bool, quiet: bool, records: Path | None
+) -> LevelCheck:
     level = load(path)
-    record = load_record(level.name)
+    where = record_path(level.name) if records is None else records / f"{level.name}.json"
+    record = load_record(level.name, where)
     progress = None if quiet else (lambda line: print("  ..", line, file=sys.stderr, flush=True))
     check = check_level(level, draws=draws, budget=budget, seed=seed, record=record, progress=progress)
     if write:
-        if draws is not None:
-            raise SystemExit("--write stores full checks only; drop --draws")
-        target = record_path(level.name)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(check.to_record().dumps(), encoding="utf-8")
+        if draws is not None and records is None:
+            raise SystemExit("--write with --draws needs --records DIR (the shipped records hold full checks only)")
+        where.parent.mkdir(parents=True, exist_ok=True)
+        where.write_text(check.to_record().dumps(), encoding="utf-8")
     return check
 
 
@@ -132,46 +183,60 @@ def main(argv: list[str] | None = None) -> int:
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--level", type=Path, action="append", help="a level file (repeatable)")
     which.add_argument("--all", action="store_true", help="every level in levels/kinetix")
+    which.add_argument("--table", action="store_true", help="write VALIDATION.md from the stored records (no rerun)")
     parser.add_argument("--draws", type=int, default=None, help="check only the first N served profiles (quick)")
     parser.add_argument("--budget", type=int, default=3000, help="solver episodes per physics (default 3000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="levels checked in parallel processes")
-    parser.add_argument("--write", action="store_true", help="store the validation records (and, with --all, the table)")
+    parser.add_argument("--write", action="store_true", help="store the records (and, with --all, the table)")
     parser.add_argument("--baselines", action="store_true", help="also evaluate the Kinetix baselines (with --all)")
+    parser.add_argument("--records", type=Path, default=None, help="read and write records here instead")
     parser.add_argument("--png", type=Path, default=None, help="save each level's first frame in this folder")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
-    paths = sorted(LEVEL_DIR.glob("*.json")) if args.all else args.level
+    paths = sorted(LEVEL_DIR.glob("*.json")) if (args.all or args.table) else args.level
+    if args.table:
+        text = table(recorded_summaries(paths))
+        print(text)
+        write_table(text, args.baselines)
+        return 0
     if args.png is not None:
         save_first_frames(paths, args.png)
     started = time.perf_counter()
-    jobs = [(p, args.draws, args.budget, args.seed, args.write, args.quiet) for p in paths]
+    jobs = [(p, args.draws, args.budget, args.seed, args.write, args.quiet, args.records) for p in paths]
+    checks = []
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as pool:
-            checks = list(pool.map(run_one, *zip(*jobs)))
+            for future in as_completed([pool.submit(run_one, *job) for job in jobs]):
+                checks.append(future.result())
+                print(report(checks[-1]), flush=True)
     else:
-        checks = [run_one(*job) for job in jobs]
-    for check in checks:
-        print(report(check), flush=True)
+        for job in jobs:
+            checks.append(run_one(*job))
+            print(report(checks[-1]), flush=True)
     failed = [c.level.name for c in checks if not c.passed]
     print(f"\n{len(checks) - len(failed)}/{len(checks)} levels pass ({time.perf_counter() - started:.0f} s)")
     if failed:
         print("failing:", ", ".join(failed))
     if args.all:
-        text = table(checks)
+        text = table({c.level.name: c.summary() for c in checks})
         print("\n" + text)
         if args.write:
-            from kinetix_baselines import baselines_markdown  # type: ignore[import-not-found]
-
-            extra = baselines_markdown() if args.baselines else ""
-            TABLE.write_text(HEADER + text + extra, encoding="utf-8")
+            write_table(text, args.baselines)
     return 1 if failed else 0
+
+
+def write_table(text: str, with_baselines: bool) -> None:
+    extra = baselines() if with_baselines else ""
+    TABLE.write_text(HEADER + text + extra, encoding="utf-8")
+    print(f"wrote {TABLE}")
 
 
 HEADER = """# Kinetix-NS test levels: validation
 
-Generated by `python scripts/check_kinetix_levels.py --all --write --baselines`; criteria in
-`cicrl_bench/kinetix/validity.py`. *served*: shipped test physics profiles (of 64) that satisfy
+Generated by `python scripts/check_kinetix_levels.py --table --baselines` from the per-level records in
+`validation/` (each written by `--level <file> --write`; `--all --write --baselines` reruns every
+check first); criteria in `cicrl_bench/kinetix/validity.py`. *served*: shipped test physics profiles (of 64) that satisfy
 the level's feasibility rules; *solver %*: share of them the physics-aware reference solver wins;
 *fixed-best %*: share the best single fixed policy of the candidate pool wins; *gap*: their
 difference in points (at least 25); *random*: uniformly random actions (i.i.d. per step /

@@ -103,7 +103,7 @@ def test_actions_are_validated():
 
 
 def test_motors_drive_the_car_and_the_stored_solution_works():
-    level = lv.load(levels_dir() / "kinetix" / "example_car.json")
+    level = lv.load(levels_dir() / "examples" / "example_car.json")
     forward, backward = sim_of(level), sim_of(level)
     for _ in range(30):
         forward.step([1, 0, 0, 0, 0, 0])
@@ -225,7 +225,7 @@ def test_drift_is_linear_between_start_and_end(alpha):
     assert set(got) == set(ph.DRIFT_PARAMETERS)
     for k, v in got.items():
         assert v == pytest.approx(ph.DRIFT_START[k] + alpha * (ph.DRIFT_END[k] - ph.DRIFT_START[k]))
-    assert ph.DRIFT_START["friction"] == 0.1 and ph.DRIFT_END["friction"] == 1.5
+    assert ph.DRIFT_START["friction"] == 0.3 and ph.DRIFT_END["friction"] == 1.5
     _, fr, rest = p.objects([1.0], [0.7], [0.9])
     assert fr[0] == 0.7 and rest[0] == p.restitution
     assert p.boundary() == (ph.BOUNDARY_FRICTION, p.restitution)  # the floor and walls bounce too
