@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cicrl_ppo.agent import evaluate_policy
-from cicrl_ppo.ppo import Args, env_kwargs_of, parse_args, train
+from cicrl_ppo.flags import parse_flags
+from cicrl_ppo.ppo import Args, env_kwargs_of, train
 from cicrl_ppo.progress import duration
 
 from cicrl_bench import cli
@@ -39,7 +40,7 @@ class AdapterArgs(Args):
 
 
 def main() -> None:
-    args = parse_args(description=__doc__.splitlines()[0], base=AdapterArgs)
+    args = parse_flags(AdapterArgs, description=__doc__.splitlines()[0])
     trained = train(args)
     print(f"trained {trained.global_step:,} steps in {duration(trained.wall_s)} ({trained.steps_per_s:,.0f} steps/s)")
 

@@ -20,6 +20,7 @@ none yet; Kinetix: the previous action vector), ``"prev_reward"`` (``[..., 1]``)
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Protocol
@@ -58,8 +59,12 @@ class SequencePolicy(Protocol):
 
 
 def as_tensors(observations: Mapping[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    """A batched ``Dict`` observation of a lifetime env as the tensors the models take (no copy)."""
-    return {key: torch.as_tensor(np.asarray(value)) for key, value in observations.items()}
+    """A batched ``Dict`` observation of a lifetime env as the tensors the models take (no copy unless read-only)."""
+    out = {}
+    for key, value in observations.items():
+        array = np.asarray(value)
+        out[key] = torch.as_tensor(array if array.flags.writeable else array.copy())
+    return out
 
 
 def reset_state(state: State, initial: State, mask: torch.Tensor) -> State:
@@ -120,16 +125,26 @@ class XLandTstepEncoder(nn.Module):
         self.project = nn.Linear(flat + action_dim + 2, d_model)
 
     def forward(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        view = inputs["obs"].long()
+        view = inputs["obs"]
         lead = view.shape[:-3]
-        view = view.reshape(-1, *view.shape[-3:])
+        e = self.features(
+            view.reshape(-1, *view.shape[-3:]),
+            inputs["prev_action"].reshape(-1),
+            inputs["prev_reward"].reshape(-1, 1),
+            inputs["episode_start"].reshape(-1),
+        )
+        return e.reshape(*lead, -1)
+
+    def features(
+        self, view: torch.Tensor, prev_action: torch.Tensor, prev_reward: torch.Tensor, episode_start: torch.Tensor
+    ) -> torch.Tensor:
+        """``e_t [N, d_model]`` from ids ``view [N, H, W, 2]``, action indices, rewards ``[N, 1]``, start flags."""
+        view = view.long()
         grid = torch.cat([self.tile(view[..., 0]), self.color(view[..., 1])], dim=-1)  # [N, H, W, 2E]
         image = self.cnn(grid.permute(0, 3, 1, 2)).flatten(1)
-        action = self.action(inputs["prev_action"].long().reshape(-1))
-        reward = inputs["prev_reward"].float().reshape(-1, 1)
-        start = inputs["episode_start"].float().reshape(-1, 1)
-        e = self.project(torch.cat([image, action, reward, start], dim=1))
-        return e.reshape(*lead, -1)
+        action = self.action(prev_action.long())
+        flags = torch.cat([prev_reward.float(), episode_start.float()[:, None]], dim=1)
+        return self.project(torch.cat([image, action, flags], dim=1))
 
 
 class PixelTstepEncoder(nn.Module):
@@ -164,12 +179,22 @@ class PixelTstepEncoder(nn.Module):
         pixels = inputs["obs"]
         lead = pixels.shape[:-3]
         pixels = pixels.reshape(-1, *pixels.shape[-3:]).permute(0, 3, 1, 2).float() / 255.0
-        image = self.cnn(pixels).flatten(1)
-        action = self.action(inputs["prev_action"].float().reshape(image.shape[0], -1))
-        reward = inputs["prev_reward"].float().reshape(-1, 1)
-        start = inputs["episode_start"].float().reshape(-1, 1)
-        e = self.project(torch.cat([image, action, reward, start], dim=1))
+        e = self.features(
+            pixels,
+            inputs["prev_action"].reshape(pixels.shape[0], -1),
+            inputs["prev_reward"].reshape(-1, 1),
+            inputs["episode_start"].reshape(-1),
+        )
         return e.reshape(*lead, -1)
+
+    def features(
+        self, image: torch.Tensor, prev_action: torch.Tensor, prev_reward: torch.Tensor, episode_start: torch.Tensor
+    ) -> torch.Tensor:
+        """``e_t [N, d_model]`` from ``image [N, 3, H, W]`` in [0, 1], actions ``[N, A]``, rewards, start flags."""
+        pixels = self.cnn(image.float()).flatten(1)
+        action = self.action(prev_action.float())
+        flags = torch.cat([prev_reward.float(), episode_start.float()[:, None]], dim=1)
+        return self.project(torch.cat([pixels, action, flags], dim=1))
 
 
 def make_encoder(observation_space: spaces.Dict, d_model: int) -> nn.Module:
@@ -234,7 +259,7 @@ class GRUBackbone(nn.Module):
         length = x.shape[0]
         cuts = [0, *(int(t) for t in torch.nonzero(resets.any(dim=1)).flatten() if t > 0), length]
         outputs = []
-        for start, stop in zip(cuts, cuts[1:]):
+        for start, stop in itertools.pairwise(cuts):
             h = h * (~resets[start]).to(h.dtype)[None, :, None]
             y, h = self.gru(x[start:stop], h)
             outputs.append(y)

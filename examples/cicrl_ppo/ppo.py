@@ -15,13 +15,11 @@ rollouts, 1e10 steps) is cut down to fit a CPU, and with it the number of miniba
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
 import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -34,7 +32,7 @@ from gymnasium.vector import AutoresetMode
 
 import cicrl_bench
 
-from .models import BACKBONES, ActorCritic, as_tensors, index_state, reset_state
+from .models import BACKBONES, ActorCritic, State, as_tensors, index_state, reset_state
 from .progress import Progress
 
 
@@ -74,20 +72,6 @@ class Args:
     out: str = field(default="runs/sequence_policy", metadata={"help": "folder for log, checkpoint, results"})
     log_interval: float = field(default=10.0, metadata={"help": "seconds between progress lines"})
     checkpoint_every: int = field(default=50, metadata={"help": "updates between checkpoints"})
-
-
-def parse_args(argv: Sequence[str] | None = None, description: str | None = None, base: Any = Args) -> Any:
-    """An ``Args`` (or another flat dataclass ``base``) from the command line: one ``--flag`` per field."""
-    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    for f in dataclasses.fields(base):
-        flag = "--" + f.name.replace("_", "-")
-        help_text = f.metadata.get("help", "")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_text)
-        else:
-            kind = {"int": int, "float": float, "str": str}.get(str(f.type), str)
-            parser.add_argument(flag, type=kind, default=f.default, help=help_text)
-    return base(**vars(parser.parse_args(argv)))
 
 
 def env_kwargs_of(args: Args, split: str) -> dict[str, Any]:
@@ -214,6 +198,84 @@ LOG_FIELDS = (
 )  # fmt: skip
 
 
+class Rollout:
+    """``length`` steps of every env of ``envs``, collected by a sequence policy, kept across updates.
+
+    ``resets[t]`` marks the envs whose lifetime starts at step ``t`` (the previous step terminated):
+    the policy's state is reset there and nowhere else. ``chunk_states[c]`` is the state just before
+    step ``c * horizon``, from which :meth:`sequences` lets training replay every chunk exactly as it
+    was acted.
+    """
+
+    def __init__(self, envs: gym.vector.VectorEnv, policy: ActorCritic, length: int, horizon: int, seed: int):
+        self.envs, self.length, self.horizon = envs, length, horizon
+        n = self.num_envs = envs.num_envs
+        obs, _ = envs.reset(seed=seed)
+        self.next_obs = as_tensors(obs)
+        self.next_start = torch.ones(n, dtype=torch.bool)  # the next step begins a lifetime
+        self.initial = policy.initial_state(n)
+        self.state = self.initial
+        space = envs.single_action_space
+        self.bounds = (space.low, space.high) if isinstance(space, spaces.Box) else None
+        action_shape = tuple(space.shape) if isinstance(space, spaces.Box) else ()
+        self.obs = {k: torch.zeros((length, *v.shape), dtype=v.dtype) for k, v in self.next_obs.items()}
+        self.actions = torch.zeros((length, n, *action_shape), dtype=torch.float32 if action_shape else torch.long)
+        self.logprobs, self.rewards, self.values = (torch.zeros(length, n) for _ in range(3))
+        self.dones, self.resets = (torch.zeros(length, n, dtype=torch.bool) for _ in range(2))
+        self.chunk_states: list[State] = []
+        self.next_value = torch.zeros(n)
+
+    @torch.no_grad()
+    def collect(self, policy: ActorCritic, stats: _EpisodeStats | None = None) -> None:
+        """Fill the buffer with the next ``length`` steps (sampling actions from torch's generator)."""
+        self.chunk_states = []
+        for t in range(self.length):
+            if t % self.horizon == 0:
+                self.chunk_states.append(self.state)
+            for key, value in self.next_obs.items():
+                self.obs[key][t] = value
+            self.resets[t] = self.next_start
+            state = reset_state(self.state, self.initial, self.next_start)
+            params, value, self.state = policy.step(self.next_obs, state)
+            dist = policy.distribution(params)
+            action = dist.sample()
+            self.actions[t], self.logprobs[t], self.values[t] = action, dist.log_prob(action), value
+            env_action = action.numpy() if self.bounds is None else np.clip(action.numpy(), *self.bounds)
+            obs, reward, terminated, truncated, infos = self.envs.step(env_action)
+            self.rewards[t] = torch.as_tensor(reward, dtype=torch.float32)
+            self.dones[t] = torch.as_tensor(terminated | truncated)
+            self.next_obs, self.next_start = as_tensors(obs), self.dones[t].clone()
+            if stats is not None:
+                stats.add(infos)
+        _, self.next_value, _ = policy.step(self.next_obs, reset_state(self.state, self.initial, self.next_start))
+
+    def advantages(self, gamma: float, gae_lambda: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE advantages and returns over the whole rollout; bootstrapped across inner episodes,
+        cut where a lifetime ends."""
+        advantages = torch.zeros(self.length, self.num_envs)
+        last = torch.zeros(self.num_envs)
+        for t in reversed(range(self.length)):
+            following = self.next_value if t == self.length - 1 else self.values[t + 1]
+            nonterminal = (~self.dones[t]).float()
+            delta = self.rewards[t] + gamma * following * nonterminal - self.values[t]
+            last = delta + gamma * gae_lambda * nonterminal * last
+            advantages[t] = last
+        return advantages, advantages + self.values
+
+    def sequences(self, **extra: torch.Tensor) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor], State]:
+        """The rollout as ``chunks * num_envs`` sequences of ``horizon`` steps (sequence ``c * n + b``
+        is env ``b``'s chunk ``c``): observations, per-step tensors (``extra`` too), start states."""
+        chunks, n = self.length // self.horizon, self.num_envs
+
+        def chunked(x: torch.Tensor) -> torch.Tensor:
+            x = x.reshape(chunks, self.horizon, n, *x.shape[2:]).transpose(0, 1)
+            return x.reshape(self.horizon, chunks * n, *x.shape[3:])
+
+        steps = dict(actions=self.actions, logprobs=self.logprobs, values=self.values, resets=self.resets, **extra)
+        start = tuple(torch.cat([cs[i] for cs in self.chunk_states]) for i in range(len(self.initial)))
+        return {k: chunked(v) for k, v in self.obs.items()}, {k: chunked(v) for k, v in steps.items()}, start
+
+
 @dataclass
 class Trained:
     """What :func:`train` returns: the policy, its arguments, one log row per update, the timing."""
@@ -239,87 +301,31 @@ def train(args: Args, stream: TextIO | None = None) -> Trained:
     out.mkdir(parents=True, exist_ok=True)
     (out / "args.json").write_text(json.dumps(dataclasses.asdict(args), indent=2) + "\n")
 
-    n, horizon, length = args.num_envs, args.bptt, args.num_steps
-    envs = make_train_envs(args, n)
-    action_space = envs.single_action_space
-    policy = make_policy(args, envs.single_observation_space, action_space)
+    envs = make_train_envs(args, args.num_envs)
+    policy = make_policy(args, envs.single_observation_space, envs.single_action_space)
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
-
-    # -- rollout storage -------------------------------------------------------------------------
-    obs, _ = envs.reset(seed=args.seed)
-    next_obs = as_tensors(obs)
-    next_start = torch.ones(n, dtype=torch.bool)  # the next step begins a lifetime
-    initial = policy.initial_state(n)
-    state = initial
-    buffer = {k: torch.zeros((length, *v.shape), dtype=v.dtype) for k, v in next_obs.items()}
-    action_shape = () if isinstance(action_space, spaces.Discrete) else tuple(action_space.shape)
-    actions = torch.zeros((length, n, *action_shape), dtype=torch.long if not action_shape else torch.float32)
-    logprobs, rewards, values = (torch.zeros(length, n) for _ in range(3))
-    dones, resets = (torch.zeros(length, n, dtype=torch.bool) for _ in range(2))
-    low = high = None
-    if isinstance(action_space, spaces.Box):
-        low, high = action_space.low, action_space.high
-
-    num_updates = args.total_timesteps // (n * length)
-    chunks = length // horizon
-    history: list[dict[str, float]] = []
+    rollout = Rollout(envs, policy, args.num_steps, args.bptt, args.seed)
+    steps_per_update = args.num_envs * args.num_steps
+    num_updates = args.total_timesteps // steps_per_update
     stats = _EpisodeStats()
-    global_step = 0
-    progress = Progress(num_updates * n * length, f"train {args.backbone} {args.env_id}", interval=args.log_interval,
-                        stream=stream)  # fmt: skip
+    history: list[dict[str, float]] = []
+    progress = Progress(num_updates * steps_per_update, f"train {args.backbone} {args.env_id}",
+                        interval=args.log_interval, stream=stream)  # fmt: skip
+    pending: list[dict[str, float]] = []  # rows since the last progress line
     log_file = (out / "train_log.csv").open("w", newline="")
     writer = csv.DictWriter(log_file, fieldnames=LOG_FIELDS)
     writer.writeheader()
     start = time.monotonic()
     try:
         for update in range(1, num_updates + 1):
-            # -- collect a rollout; remember the state at every chunk start --------------------
-            chunk_states = []
-            for t in range(length):
-                if t % horizon == 0:
-                    chunk_states.append(state)
-                for key, value in next_obs.items():
-                    buffer[key][t] = value
-                resets[t] = next_start
-                state = reset_state(state, initial, next_start)
-                with torch.no_grad():
-                    params, value, state = policy.step(next_obs, state)
-                    dist = policy.distribution(params)
-                    action = dist.sample()
-                actions[t], logprobs[t], values[t] = action, dist.log_prob(action), value
-                env_action = action.numpy() if low is None else np.clip(action.numpy(), low, high)
-                obs, reward, terminated, truncated, infos = envs.step(env_action)
-                rewards[t] = torch.as_tensor(reward, dtype=torch.float32)
-                dones[t] = torch.as_tensor(terminated | truncated)
-                next_obs, next_start = as_tensors(obs), dones[t].clone()
-                stats.add(infos)
-            global_step += n * length
+            policy.eval()
+            rollout.collect(policy, stats)
+            advantages, returns = rollout.advantages(args.gamma, args.gae_lambda)
+            seq_obs, seq, seq_state = rollout.sequences(advantages=advantages, returns=returns)
 
-            # -- generalised advantage estimation over the whole rollout ---------------------
-            with torch.no_grad():
-                _, next_value, _ = policy.step(next_obs, reset_state(state, initial, next_start))
-            advantages = torch.zeros(length, n)
-            last = torch.zeros(n)
-            for t in reversed(range(length)):
-                following = next_value if t == length - 1 else values[t + 1]
-                nonterminal = (~dones[t]).float()
-                delta = rewards[t] + args.gamma * following * nonterminal - values[t]
-                last = delta + args.gamma * args.gae_lambda * nonterminal * last
-                advantages[t] = last
-            returns = advantages + values
-
-            # -- PPO on chunks of `horizon` steps, each from its stored start state ----------
-            def chunked(x: torch.Tensor) -> torch.Tensor:
-                """[length, n, ...] -> [horizon, chunks * n, ...]; sequence c * n + b is env b's chunk c."""
-                x = x.reshape(chunks, horizon, n, *x.shape[2:]).transpose(0, 1)
-                return x.reshape(horizon, chunks * n, *x.shape[3:])
-
-            seq_obs = {k: chunked(v) for k, v in buffer.items()}
-            seq = {name: chunked(x) for name, x in
-                   dict(actions=actions, logprobs=logprobs, advantages=advantages, returns=returns, values=values,
-                        resets=resets).items()}  # fmt: skip
-            seq_state = tuple(torch.cat([cs[i] for cs in chunk_states]) for i in range(len(state)))
-            sequences = chunks * n
+            # -- PPO on chunks of `bptt` steps, each replayed from its stored start state -------
+            policy.train()
+            sequences = seq["resets"].shape[1]
             per_batch = sequences // args.num_minibatches
             clipfracs, kls = [], []
             for _ in range(args.update_epochs):
@@ -353,9 +359,10 @@ def train(args: Args, stream: TextIO | None = None) -> Trained:
                     torch.nn.utils.clip_grad_norm_(policy.parameters(), args.max_grad_norm)
                     optimizer.step()
 
-            # -- log ----------------------------------------------------------------------------
-            var = returns.var()
+            # -- log ------------------------------------------------------------------------------
+            global_step = update * steps_per_update
             wall = time.monotonic() - start
+            var = returns.var()
             row = {
                 "update": float(update),
                 "global_step": float(global_step),
@@ -367,21 +374,35 @@ def train(args: Args, stream: TextIO | None = None) -> Trained:
                 "entropy": entropy.item(),
                 "approx_kl": float(np.mean(kls)),
                 "clipfrac": float(np.mean(clipfracs)),
-                "explained_variance": float(1 - (returns - values).var() / var) if var > 0 else float("nan"),
+                "explained_variance": float(1 - (returns - rollout.values).var() / var) if var > 0 else float("nan"),
             }
             history.append(row)
+            pending.append(row)
             writer.writerow(row)
             log_file.flush()
-            progress.update(
-                global_step,
-                f"return {row['episode_return']:.3f} success {row['success']:.2f} "
-                f"(first in phase {row['return_first_in_phase']:.3f}, later {row['return_later_in_phase']:.3f}) "
-                f"entropy {row['entropy']:.2f}",
-                force=update == num_updates,
-            )
+            if progress.update(global_step, _summary(pending), force=update == num_updates):
+                pending = []
             if update % args.checkpoint_every == 0 or update == num_updates:
                 save_checkpoint(out / "checkpoint.pt", policy, optimizer, args, global_step)
     finally:
         log_file.close()
         envs.close()
-    return Trained(policy.eval(), args, history, global_step, time.monotonic() - start)
+    return Trained(policy.eval(), args, history, num_updates * steps_per_update, time.monotonic() - start)
+
+
+def _summary(rows: list[dict[str, float]]) -> str:
+    """The progress line's tail: inner-episode return and success over ``rows``, weighted by episodes."""
+    weights = np.array([r["episodes"] for r in rows])
+    if weights.sum() == 0:
+        return f"entropy {rows[-1]['entropy']:.2f}"
+
+    def mean(key: str) -> float:
+        values = np.array([r[key] for r in rows])
+        ok = np.isfinite(values) & (weights > 0)
+        return float(np.average(values[ok], weights=weights[ok])) if ok.any() else float("nan")
+
+    return (
+        f"return {mean('episode_return'):.3f} success {mean('success'):.2f} (first in phase "
+        f"{mean('return_first_in_phase'):.3f}, later {mean('return_later_in_phase'):.3f}) "
+        f"entropy {rows[-1]['entropy']:.2f}"
+    )

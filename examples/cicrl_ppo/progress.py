@@ -21,20 +21,25 @@ class Progress:
     """Prints ``label  37% 1,234/3,000 unit | 812 unit/s | 1m07s elapsed | ETA 2m10s | extra`` at
     most every ``interval`` seconds (and always at the end)."""
 
-    def __init__(self, total: int, label: str, unit: str = "steps", interval: float = 10.0, stream: TextIO | None = None):
+    def __init__(
+        self, total: int, label: str, unit: str = "steps", interval: float = 10.0, stream: TextIO | None = None
+    ):
         self.total, self.label, self.unit, self.interval = int(total), label, unit, float(interval)
         self.stream = stream if stream is not None else sys.stdout
         self.start = time.monotonic()
         self._last = -float("inf")
+        self._last_done = -1
 
     def elapsed(self) -> float:
         return time.monotonic() - self.start
 
-    def update(self, done: int, extra: str = "", force: bool = False) -> None:
+    def update(self, done: int, extra: str = "", force: bool = False) -> bool:
+        """Print a line if ``interval`` seconds have passed (or ``force``, or all is done); return whether it did."""
         now = time.monotonic()
-        if not force and done < self.total and now - self._last < self.interval:
-            return
-        self._last = now
+        due = force or done >= self.total or now - self._last >= self.interval
+        if not due or done == self._last_done:
+            return False
+        self._last, self._last_done = now, done
         elapsed = now - self.start
         rate = done / elapsed if elapsed > 0 else 0.0
         eta = (self.total - done) / rate if rate > 0 else float("nan")
@@ -47,3 +52,4 @@ class Progress:
         if extra:
             parts.append(extra)
         print(" | ".join(parts), file=self.stream, flush=True)
+        return True
