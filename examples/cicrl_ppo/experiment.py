@@ -335,7 +335,8 @@ def plot_budgets(budgets: list[int], by_budget: dict[int, dict[str, Scored]], pa
 
 def _verdicts(rows: dict[str, Scored], random: Scored, n_boot: int) -> tuple[list[str], dict[str, Any]]:
     """Plain sentences on the two targets, and the numbers behind them."""
-    lines, facts = [], {}
+    lines: list[str] = []
+    facts: dict[str, Any] = {}
     ns, st = rows.get("ns"), rows.get("static")
     if ns is not None and st is not None:
         d, lo, hi = paired_difference(ns.results["ns"], st.results["ns"], "delta_switch", n_boot)

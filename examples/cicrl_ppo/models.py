@@ -197,8 +197,10 @@ class PixelTstepEncoder(nn.Module):
         return self.project(torch.cat([pixels, action, flags], dim=1))
 
 
-def make_encoder(observation_space: spaces.Dict, d_model: int) -> nn.Module:
+def make_encoder(observation_space: spaces.Space, d_model: int) -> nn.Module:
     """The TstepEncoder that fits a lifetime env's ``Dict`` observation space."""
+    if not isinstance(observation_space, spaces.Dict) or not {"obs", "prev_action"} <= set(observation_space.spaces):
+        raise ValueError(f"a lifetime env's Dict observation space is needed, got {observation_space}")
     view = observation_space["obs"]
     prev = observation_space["prev_action"]
     if not isinstance(view, spaces.Box) or len(view.shape) != 3:
@@ -212,6 +214,21 @@ def make_encoder(observation_space: spaces.Dict, d_model: int) -> nn.Module:
 
 
 # -- backbones -------------------------------------------------------------------------------------
+class Backbone(nn.Module):
+    """A causal sequence model over ``d_model`` features with a batch-first state (see the module docstring)."""
+
+    def initial_state(self, num_envs: int) -> State:
+        raise NotImplementedError
+
+    def step(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
+        """``x [B, d]`` -> ``y [B, d]`` and the next state."""
+        raise NotImplementedError
+
+    def forward_sequence(self, x: torch.Tensor, state: State, resets: torch.Tensor) -> tuple[torch.Tensor, State]:
+        """``x [T, B, d]`` -> ``y [T, B, d]`` and the state after the last step."""
+        raise NotImplementedError
+
+
 class RMSNorm(nn.Module):
     def __init__(self, dim: int, eps: float = 1e-6):
         super().__init__()
@@ -235,7 +252,7 @@ class MLP(nn.Module):
         return x + self.down(F.gelu(self.up(self.norm(x))))
 
 
-class GRUBackbone(nn.Module):
+class GRUBackbone(Backbone):
     """A stack of GRU layers; state ``(h [B, layers, d],)``, zeros at a lifetime start.
 
     The sequence form runs ``nn.GRU`` over the stretches between reset times (resets are rare:
@@ -266,7 +283,7 @@ class GRUBackbone(nn.Module):
         return torch.cat(outputs), (h.transpose(0, 1),)
 
 
-class GatedDeltaNetLayer(nn.Module):
+class GatedDeltaNetLayer(Backbone):
     """The gated delta rule ``S_t = S_{t-1} α_t (I − β_t k_t k_tᵀ) + β_t v_t k_tᵀ``, ``o_t = S_t q_t``
     (paper A.2.2, after Gated DeltaNet), per head, with a short causal convolution before it.
 
@@ -386,7 +403,7 @@ class GatedDeltaNetLayer(nn.Module):
         return o, s
 
 
-class CausalAttentionLayer(nn.Module):
+class CausalAttentionLayer(Backbone):
     """Multi-head causal self-attention over a window of the last ``context`` steps of the same
     lifetime, with rotary positions (lifetime step index); the state is the KV cache.
 
@@ -394,6 +411,8 @@ class CausalAttentionLayer(nn.Module):
     already rotated), which of them are valid (same lifetime) ``[B, context − 1]``, and the
     position of the next step ``[B]``.
     """
+
+    inv_freq: torch.Tensor
 
     def __init__(self, d_model: int, heads: int, context: int):
         super().__init__()
@@ -461,12 +480,13 @@ class CausalAttentionLayer(nn.Module):
         return y, (keys[:, -w:], values[:, -w:], tail_valid, pos[-1] + 1)
 
 
-class _Stack(nn.Module):
+class _Stack(Backbone):
     """Pre-norm residual layers (a mixing layer, then an MLP) and a final norm; the state is the
     concatenation of the layers' states."""
 
-    def __init__(self, mixers: list[nn.Module], d_model: int, mlp_ratio: int, residual: bool):
+    def __init__(self, mixers: list[Backbone], d_model: int, mlp_ratio: int, residual: bool):
         super().__init__()
+        self.layers: list[Backbone] = list(mixers)  # plain list for typing; registered below
         self.mixers = nn.ModuleList(mixers)
         self.norms = nn.ModuleList(RMSNorm(d_model) if residual else nn.Identity() for _ in mixers)
         self.mlps = nn.ModuleList(MLP(d_model, mlp_ratio) for _ in mixers)
@@ -475,7 +495,7 @@ class _Stack(nn.Module):
         self._sizes = [len(m.initial_state(1)) for m in mixers]
 
     def initial_state(self, num_envs: int) -> State:
-        return tuple(s for m in self.mixers for s in m.initial_state(num_envs))
+        return tuple(s for m in self.layers for s in m.initial_state(num_envs))
 
     def _split(self, state: State) -> list[State]:
         out, i = [], 0
@@ -486,7 +506,7 @@ class _Stack(nn.Module):
 
     def _run(self, x, states, call):
         new: list[torch.Tensor] = []
-        for mixer, norm, mlp, s in zip(self.mixers, self.norms, self.mlps, self._split(states)):
+        for mixer, norm, mlp, s in zip(self.layers, self.norms, self.mlps, self._split(states)):
             y, s = call(mixer, norm(x), s)
             x = mlp(x + y if self.residual else y)
             new.extend(s)
@@ -501,14 +521,15 @@ class _Stack(nn.Module):
 
 def make_backbone(
     name: str, d_model: int, layers: int = 1, heads: int = 4, context: int = 128, mlp_ratio: int = 2
-) -> nn.Module:
+) -> Backbone:
     """``"gru"``, ``"gdn"`` (gated delta rule) or ``"transformer"`` (causal, ``context`` steps)."""
     if name == "gru":
         return GRUBackbone(d_model, layers)
     if name == "gdn":
-        return _Stack([GatedDeltaNetLayer(d_model, heads) for _ in range(layers)], d_model, mlp_ratio, True)
+        deltas: list[Backbone] = [GatedDeltaNetLayer(d_model, heads) for _ in range(layers)]
+        return _Stack(deltas, d_model, mlp_ratio, True)
     if name == "transformer":
-        mixers: list[nn.Module] = [CausalAttentionLayer(d_model, heads, context) for _ in range(layers)]
+        mixers: list[Backbone] = [CausalAttentionLayer(d_model, heads, context) for _ in range(layers)]
         return _Stack(mixers, d_model, mlp_ratio, False)
     raise ValueError(f"backbone must be one of {', '.join(BACKBONES)}, got {name!r}")
 
@@ -530,7 +551,7 @@ class ActorCritic(nn.Module):
 
     def __init__(
         self,
-        observation_space: spaces.Dict,
+        observation_space: spaces.Space,
         action_space: spaces.Space,
         backbone: str = "gru",
         d_model: int = 128,

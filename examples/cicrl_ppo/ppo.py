@@ -55,7 +55,7 @@ class Args:
     learning_rate: float = field(default=1e-3, metadata={"help": "Adam, fixed (Table 5)"})
     num_envs: int = field(default=128, metadata={"help": "parallel lifetimes (Table 5: 8192)"})
     num_steps: int = field(default=256, metadata={"help": "rollout steps per env and update (Table 5: 25600)"})
-    bptt: int = field(default=128, metadata={"help": "truncated BPTT horizon (Table 5: 256)"})
+    bptt: int = field(default=256, metadata={"help": "truncated BPTT horizon (Table 5)"})
     gamma: float = field(default=0.99, metadata={"help": "discount (Table 5)"})
     gae_lambda: float = field(default=0.95, metadata={"help": "GAE λ (Table 5)"})
     clip_coef: float = field(default=0.2, metadata={"help": "PPO clip range (Table 5)"})
@@ -120,7 +120,7 @@ def make_train_envs(args: Args, num_envs: int, split: str = "train") -> gym.vect
     return gym.make_vec(args.env_id, num_envs, vectorization_mode="sync", vector_kwargs=vector_kwargs, **kwargs)
 
 
-def make_policy(args: Args, observation_space: spaces.Dict, action_space: spaces.Space) -> ActorCritic:
+def make_policy(args: Args, observation_space: spaces.Space, action_space: spaces.Space) -> ActorCritic:
     return ActorCritic(
         observation_space,
         action_space,
