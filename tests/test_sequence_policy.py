@@ -27,8 +27,11 @@ from cicrl_ppo.models import (  # noqa: E402
     make_backbone,
     reset_state,
 )
+from support import ToyDomain  # noqa: E402
 
 from cicrl_bench import evaluate  # noqa: E402
+from cicrl_bench.lifetime import LifetimeEnv  # noqa: E402
+from cicrl_bench.metrics import bootstrap_ci  # noqa: E402
 
 XLAND = "CICRL/XLand-NS-v0"
 
@@ -315,3 +318,33 @@ def test_sb3_extractors_read_what_the_encoders_read():
         expected = extractor.encoder(as_tensors(batch))
         torch.testing.assert_close(features, expected)
         env.close()
+
+
+# -- in-context learning on a toy lifetime env -------------------------------------------------------
+class _BanditLifetimes(LifetimeEnv):
+    """Which of 4 arms pays changes every U(1, 10) inner episodes of 3 steps: memory of the last
+    paying arm is all that helps (``split`` is accepted for the PPO loop and ignored)."""
+
+    def __init__(self, *, episodes=12, schedule="random", split="train"):
+        super().__init__(ToyDomain(arms=4, length=3), episodes=episodes, schedule=schedule)
+
+
+BANDIT = "CICRLTest/BanditLifetimes-v0"
+if BANDIT not in gym.registry:
+    gym.register(BANDIT, entry_point=_BanditLifetimes)
+
+
+@pytest.mark.slow
+def test_ppo_learns_to_use_its_context(tmp_path):
+    """A GRU trained on the non-stationary bandit repeats the arm that paid: later episodes of a
+    phase beat its first one (Δ_Adapt) by far, which only memory across inner episodes allows.
+    (γ = 0.8 keeps this env's returns, one reward every few steps, near 1.)"""
+    args = _tiny_args(
+        tmp_path, env_id=BANDIT, env_kwargs="{}", episodes=12, num_envs=32, num_steps=64, bptt=32,
+        num_minibatches=32, total_timesteps=32 * 64 * 30, d_model=32, gamma=0.8,
+    )  # fmt: skip
+    trained = ppo.train(args, stream=io.StringIO())
+    agent = SequencePolicyAgent(trained.policy, gym.spaces.Discrete(4))
+    result = evaluate(agent, BANDIT, num_lifetimes=64, seed=0, env_kwargs={"episodes": 12}, progress=False)
+    low, _ = bootstrap_ci(result.returns, result.dynamics)["delta_adapt"]
+    assert low > 0.15, result.metrics

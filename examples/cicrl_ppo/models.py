@@ -13,9 +13,9 @@ A reset marks where a *lifetime* starts. An inner episode starting (``episode_st
 reset: memory must survive it, which is what lets a policy adapt in context.
 
 Inputs are a dict of tensors (see :func:`as_tensors`): ``"obs"`` (XLand: the ``H×W×2`` tile and
-colour ids; Kinetix: ``H×W×3`` uint8 pixels), ``"prev_action"`` (XLand: an index, ``n`` meaning
-none yet; Kinetix: the previous action vector), ``"prev_reward"`` (``[..., 1]``) and
-``"episode_start"``.
+colour ids; Kinetix: ``H×W×3`` uint8 pixels or a flat symbolic vector), ``"prev_action"`` (XLand:
+an index, ``n`` meaning none yet; Kinetix: the previous action vector), ``"prev_reward"``
+(``[..., 1]``) and ``"episode_start"``.
 """
 
 from __future__ import annotations
@@ -197,14 +197,42 @@ class PixelTstepEncoder(nn.Module):
         return self.project(torch.cat([pixels, action, flags], dim=1))
 
 
+class VectorTstepEncoder(nn.Module):
+    """A time step with a flat vector observation (e.g. Kinetix's ``obs_mode="symbolic"``): the
+    observation through a ReLU MLP, the previous action through an embedding table (``Discrete``)
+    or a linear layer (``Box``), the previous reward and the episode-start flag, projected to ``d_model``."""
+
+    def __init__(self, obs_size: int, prev_action: spaces.Space, d_model: int, hidden: int = 64, action_dim: int = 16):
+        super().__init__()
+        self.obs = nn.Sequential(nn.Linear(obs_size, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.discrete = isinstance(prev_action, spaces.Discrete)
+        if isinstance(prev_action, spaces.Discrete):
+            self.action: nn.Module = nn.Embedding(int(prev_action.n), action_dim)
+        else:
+            self.action = nn.Linear(int(np.prod(prev_action.shape)), action_dim)
+        self.project = nn.Linear(hidden + action_dim + 2, d_model)
+
+    def forward(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        start = inputs["episode_start"]
+        lead = start.shape
+        n = start.numel()
+        obs = self.obs(inputs["obs"].float().reshape(n, -1))
+        prev = inputs["prev_action"]
+        action = self.action(prev.long().reshape(n) if self.discrete else prev.float().reshape(n, -1))
+        flags = torch.cat([inputs["prev_reward"].float().reshape(n, 1), start.float().reshape(n, 1)], dim=1)
+        return self.project(torch.cat([obs, action, flags], dim=1)).reshape(*lead, -1)
+
+
 def make_encoder(observation_space: spaces.Space, d_model: int) -> nn.Module:
     """The TstepEncoder that fits a lifetime env's ``Dict`` observation space."""
     if not isinstance(observation_space, spaces.Dict) or not {"obs", "prev_action"} <= set(observation_space.spaces):
         raise ValueError(f"a lifetime env's Dict observation space is needed, got {observation_space}")
     view = observation_space["obs"]
     prev = observation_space["prev_action"]
+    if isinstance(view, spaces.Box) and len(view.shape) == 1:
+        return VectorTstepEncoder(int(view.shape[0]), prev, d_model)
     if not isinstance(view, spaces.Box) or len(view.shape) != 3:
-        raise ValueError(f"observation 'obs' must be an H×W×C Box, got {view}")
+        raise ValueError(f"observation 'obs' must be a flat or an H×W×C Box, got {view}")
     if view.shape[-1] == 2 and isinstance(prev, spaces.Discrete):
         high = np.asarray(view.high).reshape(-1, 2).max(axis=0)
         return XLandTstepEncoder(view.shape, int(high[0]) + 1, int(high[1]) + 1, int(prev.n) - 1, d_model)
