@@ -36,6 +36,7 @@ class AdapterArgs(Args):
     eval_env_ids: str = field(default="", metadata={"help": "comma-separated test ids (default: the training id)"})
     eval_lifetimes: int = field(default=64, metadata={"help": "test lifetimes per id"})
     eval_seed: int = field(default=0, metadata={"help": "test lifetime k is reset with eval_seed + k"})
+    eval_workers: int = field(default=0, metadata={"help": "shard the evaluation over this many processes"})
     report: bool = field(default=True, metadata={"help": "write the cicrl-bench report PNGs"})
 
 
@@ -56,6 +57,7 @@ def main() -> None:
             seed=args.eval_seed,
             name=f"{args.backbone}-ppo",
             out=path,
+            workers=args.eval_workers,
         )
         print(f"{env_id} (test split): {result.num_lifetimes} lifetimes")
         print(result.table())

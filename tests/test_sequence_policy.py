@@ -214,9 +214,11 @@ def test_agent_keeps_memory_across_inner_episodes():
 
 # -- the PPO loop --------------------------------------------------------------------------------------
 def test_fixed_seed_training_is_reproducible(tmp_path):
-    first = ppo.train(_tiny_args(tmp_path / "a"), stream=io.StringIO())
-    again = ppo.train(_tiny_args(tmp_path / "b"), stream=io.StringIO())
-    other = ppo.train(_tiny_args(tmp_path / "c", seed=1), stream=io.StringIO())
+    small = dict(num_envs=2, num_steps=16, bptt=8, total_timesteps=2 * 16 * 3)  # three updates
+    first = ppo.train(_tiny_args(tmp_path / "a", **small), stream=io.StringIO())
+    again = ppo.train(_tiny_args(tmp_path / "b", **small), stream=io.StringIO())
+    other = ppo.train(_tiny_args(tmp_path / "c", seed=1, **small), stream=io.StringIO())
+    assert len(first.history) == 3
     keys = ("policy_loss", "value_loss", "entropy", "approx_kl", "episode_return")
     assert [[r[k] for k in keys] for r in first.history] == [[r[k] for k in keys] for r in again.history]
     for (name, a), b in zip(first.policy.state_dict().items(), again.policy.state_dict().values()):
@@ -269,6 +271,14 @@ def test_agent_results_do_not_depend_on_sharding():
     with cf.ThreadPoolExecutor(2) as pool:
         sharded = evaluate(agent, XLAND, executor=pool, shards=2, **kwargs)
     assert sharded == serial
+
+
+def test_agent_runs_torch_on_one_thread_per_worker():
+    env = gym.make(XLAND)
+    agent = SequencePolicyAgent(ActorCritic(env.observation_space, env.action_space, d_model=16), env.action_space)
+    torch.set_num_threads(2)
+    agent.reset(1, [0])
+    assert torch.get_num_threads() == 1
 
 
 def test_continuous_actions_are_clipped_to_the_box():

@@ -13,10 +13,13 @@ sequence model must get right:
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import multiprocessing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
@@ -32,18 +35,30 @@ class SequencePolicyAgent:
 
     ``sample=True`` draws each lifetime's actions from its own generator (seeded with
     :func:`agent_seed` of the lifetime seed); ``False`` takes the most likely action (the mean,
-    for a Gaussian). Continuous actions are clipped to ``action_space``.
+    for a Gaussian). Continuous actions are clipped to ``action_space``. ``reset`` sets torch to
+    ``torch_threads`` threads, so that every worker an evaluation is sharded over runs one
+    (``None`` leaves torch's setting alone).
     """
 
-    def __init__(self, policy: ActorCritic, action_space: spaces.Space, sample: bool = True, name: str | None = None):
+    def __init__(
+        self,
+        policy: ActorCritic,
+        action_space: spaces.Space,
+        sample: bool = True,
+        name: str | None = None,
+        torch_threads: int | None = 1,
+    ):
         self.policy = policy.eval()
         self.action_space = action_space
         self.sample = bool(sample)
         self.name = name or "sequence-policy"
+        self.torch_threads = torch_threads
         self.state: State | None = None
         self.generators: list[np.random.Generator] = []
 
     def reset(self, num_envs: int, seeds: Sequence[int]) -> None:
+        if self.torch_threads is not None and torch.get_num_threads() != self.torch_threads:
+            torch.set_num_threads(self.torch_threads)
         self.state = self.policy.initial_state(num_envs)
         self.generators = [np.random.default_rng(agent_seed(s)) for s in seeds]
 
@@ -77,25 +92,30 @@ def evaluate_policy(
     name: str,
     out: str | Path | None = None,
     num_envs: int | None = None,
+    workers: int = 0,
     progress: bool = True,
 ) -> EvaluationResult:
-    """Score ``policy`` (sampling, memory over each lifetime) with :func:`cicrl_bench.evaluate`;
-    save the result JSON to ``out`` when given."""
-    import gymnasium as gym
-
+    """Score ``policy`` (sampling, memory over each lifetime) with :func:`cicrl_bench.evaluate`,
+    sharded over ``workers`` processes if > 0 (same result as serial); save the result JSON to
+    ``out`` when given."""
     probe = gym.make(env_id, **dict(env_kwargs))
     action_space = probe.action_space
     probe.close()
     agent = SequencePolicyAgent(policy, action_space, name=name)
-    result = evaluate(
-        agent,
-        env_id,
+    kwargs: dict[str, Any] = dict(
         num_lifetimes=lifetimes,
         seed=seed,
         env_kwargs=dict(env_kwargs),
         num_envs=num_envs or min(lifetimes, 64),
         progress=progress,
     )
+    if workers > 0:
+        # fresh "spawn" workers: no inherited torch thread pools; the agent is pickled into them
+        context = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            result = evaluate(agent, env_id, executor=pool, shards=min(workers, lifetimes), **kwargs)
+    else:
+        result = evaluate(agent, env_id, **kwargs)
     if out is not None:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         result.save(out)

@@ -110,6 +110,7 @@ def run_one(args: Args, eval_lifetimes: int, eval_seed: int, resume: bool = True
     evals = {}
     for test, env_id in TESTS.items():
         path = out / "eval" / f"{test}.json"
+        began = time.monotonic()
         evaluate_policy(
             trained.policy,
             env_id,
@@ -121,6 +122,8 @@ def run_one(args: Args, eval_lifetimes: int, eval_seed: int, resume: bool = True
             num_envs=min(eval_lifetimes, 256),
             progress=False,
         )
+        print(f"scored {out.name} on {env_id} (test split, {eval_lifetimes} lifetimes) in "
+              f"{duration(time.monotonic() - began)}", flush=True)  # fmt: skip
         evals[test] = path.name
     summary = {
         **settings,
@@ -338,6 +341,16 @@ def _verdicts(rows: dict[str, Scored], random: Scored, n_boot: int) -> tuple[lis
     lines: list[str] = []
     facts: dict[str, Any] = {}
     ns, st = rows.get("ns"), rows.get("static")
+    for key, s in rows.items():
+        low, high = s.ci["static"]["delta_adapt"]
+        emerged = low > 0
+        facts[f"{key}_adapts"] = emerged
+        lines.append(
+            f"- {s.label} on the Static test: Δ_Adapt {_num(s.value('static', 'delta_adapt'))} "
+            f"[{_num(low)}, {_num(high)}]: in-context adaptation "
+            + ("**has emerged** (later episodes of a ruleset beat its first)." if emerged else
+               "has **not** emerged (no gain from the episodes already seen under the same ruleset).")
+        )  # fmt: skip
     if ns is not None and st is not None:
         d, lo, hi = paired_difference(ns.results["ns"], st.results["ns"], "delta_switch", n_boot)
         overlap = _overlap(ns, st, "ns", "delta_switch")
@@ -438,8 +451,8 @@ def write_results(
     if backbone_summaries:
         lines += ["## Backbone comparison", "",
                   f"Each backbone trained on `CICRL/XLand-NS-v0` for {exp.compare_backbones:,} steps with the "
-                  "hyper-parameters above, scored on the NS test; the largest Seq-Return decides which backbone the "
-                  "experiment uses by default.", "",
+                  "hyper-parameters above (seed of the first training seed), scored on the NS test. The backbone of "
+                  "the experiment below is the one `--backbone` names.", "",
                   "| Backbone | parameters | steps/s | NS test Seq-Return | NS test Δ_In-Context | last train return |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
         for name, summary in backbone_summaries.items():

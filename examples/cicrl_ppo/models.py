@@ -208,8 +208,10 @@ class VectorTstepEncoder(nn.Module):
         self.discrete = isinstance(prev_action, spaces.Discrete)
         if isinstance(prev_action, spaces.Discrete):
             self.action: nn.Module = nn.Embedding(int(prev_action.n), action_dim)
-        else:
+        elif isinstance(prev_action, spaces.Box):
             self.action = nn.Linear(int(np.prod(prev_action.shape)), action_dim)
+        else:
+            raise ValueError(f"prev_action must be a Discrete or Box space, got {prev_action}")
         self.project = nn.Linear(hidden + action_dim + 2, d_model)
 
     def forward(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
