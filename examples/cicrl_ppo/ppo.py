@@ -63,7 +63,7 @@ class Args:
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient (Table 5)"})
     max_grad_norm: float = field(default=0.5, metadata={"help": "gradient clipping (Table 5)"})
     update_epochs: int = field(default=1, metadata={"help": "epochs per update (Table 5)"})
-    num_minibatches: int = field(default=64, metadata={"help": "minibatches per epoch (Table 5)"})
+    num_minibatches: int = field(default=16, metadata={"help": "minibatches per epoch (Table 5: 64, of 8192 envs)"})
     norm_adv: bool = field(default=True, metadata={"help": "normalise advantages per minibatch"})
     clip_vloss: bool = field(default=True, metadata={"help": "clip the value loss like the policy loss"})
     # -- run ---------------------------------------------------------------------------------------
