@@ -442,7 +442,8 @@ def write_results(
         f"- Budgets: {', '.join(f'{b:,}' for b in budgets)} env steps per regime; training seeds: "
         f"{', '.join(map(str, seeds))}.",
         f"- Machine: {platform.machine()}, {os.cpu_count()} CPU cores (shared), Python {platform.python_version()}, "
-        f"torch {torch.__version__}, one torch thread per run, {exp.workers} run(s) at once.",
+        f"torch {torch.__version__}, cicrl-bench {cicrl_bench.__version__}, one torch thread per run, "
+        f"{exp.workers} run(s) at once.",
         f"- Training speed: {min(sps):,.0f}–{max(sps):,.0f} env steps/s (rollout + update); total wall time of "
         f"the command: {duration(wall_s)}. One hour of one core at the mean speed is about "
         f"{3600 * float(np.mean(sps)) / 1e6:.0f}M steps.",
