@@ -15,6 +15,7 @@ again, so an interrupted experiment resumes where it stopped.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import csv
 import dataclasses
 import json
 import multiprocessing
@@ -39,7 +40,7 @@ from cicrl_bench.metrics import METRIC_KEYS, bootstrap_ci, compute_metrics, mean
 from .agent import evaluate_policy
 from .flags import flag_parser, take
 from .models import BACKBONES
-from .ppo import Args, check_args, env_kwargs_of, train
+from .ppo import Args, check_args, env_kwargs_of, load_policy, train
 from .progress import duration
 
 #: training regime -> (training env id, label as in the paper's Table 1)
@@ -92,10 +93,36 @@ def _regimes(text: str) -> list[str]:
 
 
 # -- runs --------------------------------------------------------------------------------------------
-def run_one(args: Args, eval_lifetimes: int, eval_seed: int, resume: bool = True) -> dict[str, Any]:
-    """Train one policy, score it on both test schedules, write and return its ``summary.json``.
+def _finished_training(args: Args) -> tuple[Any, dict[str, float]] | None:
+    """The policy of a run whose checkpoint holds the last update with the same arguments, and its
+    final log row; ``None`` when the run must be trained (again)."""
+    out = Path(args.out)
+    if not (out / "checkpoint.pt").exists() or not (out / "train_log.csv").exists():
+        return None
+    blob = torch.load(out / "checkpoint.pt", map_location="cpu", weights_only=False)
+    steps = args.total_timesteps // (args.num_envs * args.num_steps) * args.num_envs * args.num_steps
+    if blob["args"] != dataclasses.asdict(args) or blob["global_step"] != steps:
+        return None
+    policy, _ = load_policy(out / "checkpoint.pt")
+    return policy, _read_rows(out)[-1]
 
-    A module-level function so that process pools can run it.
+
+def _finished_eval(path: Path, checkpoint: Path, env_id: str, kwargs: dict, lifetimes: int, seed: int) -> bool:
+    """Whether ``path`` scores the current checkpoint on these test lifetimes already."""
+    if not path.exists() or path.stat().st_mtime < checkpoint.stat().st_mtime:
+        return False
+    meta = EvaluationResult.load(path).metadata
+    wanted = {"env_id": env_id, "env_kwargs": kwargs, "num_lifetimes": lifetimes, "seed": seed}
+    return all(meta.get(k) == v for k, v in wanted.items())
+
+
+def run_one(
+    args: Args, eval_lifetimes: int, eval_seed: int, resume: bool = True, tests: Sequence[str] = tuple(TESTS)
+) -> dict[str, Any]:
+    """Train one policy, score it on the ``tests`` schedules, write and return its ``summary.json``.
+
+    With ``resume``, a run whose checkpoint holds its last update is not trained again, and its
+    finished evaluations are kept. A module-level function so that process pools can run it.
     """
     torch.set_num_threads(args.torch_threads)
     out = Path(args.out)
@@ -103,34 +130,35 @@ def run_one(args: Args, eval_lifetimes: int, eval_seed: int, resume: bool = True
     settings = {"args": dataclasses.asdict(args), "eval_lifetimes": eval_lifetimes, "eval_seed": eval_seed}
     if resume and summary_path.exists():
         summary = json.loads(summary_path.read_text())
-        if all(summary.get(k) == v for k, v in settings.items()):
+        if all(summary.get(k) == v for k, v in settings.items()) and set(tests) <= set(summary["evals"]):
             print(f"reusing {summary_path}", flush=True)
             return summary
-    trained = train(args)
+    finished = _finished_training(args) if resume else None
+    if finished is None:
+        trained = train(args)
+        policy, global_step, wall_s = trained.policy, trained.global_step, trained.wall_s
+    else:
+        policy, last = finished
+        global_step, wall_s = int(last["global_step"]), last["wall_s"]
+        print(f"reusing the trained policy of {out}", flush=True)
+    kwargs = env_kwargs_of(args, "test")
     evals = {}
-    for test, env_id in TESTS.items():
-        path = out / "eval" / f"{test}.json"
-        began = time.monotonic()
-        evaluate_policy(
-            trained.policy,
-            env_id,
-            env_kwargs_of(args, "test"),
-            lifetimes=eval_lifetimes,
-            seed=eval_seed,
-            name=f"{args.backbone}-ppo",
-            out=path,
-            num_envs=min(eval_lifetimes, 256),
-            progress=False,
-        )
-        print(f"scored {out.name} on {env_id} (test split, {eval_lifetimes} lifetimes) in "
-              f"{duration(time.monotonic() - began)}", flush=True)  # fmt: skip
+    for test in tests:
+        env_id, path = TESTS[test], out / "eval" / f"{test}.json"
+        if not (resume and _finished_eval(path, out / "checkpoint.pt", env_id, kwargs, eval_lifetimes, eval_seed)):
+            began = time.monotonic()
+            evaluate_policy(policy, env_id, kwargs, lifetimes=eval_lifetimes, seed=eval_seed,
+                            name=f"{args.backbone}-ppo", out=path, num_envs=min(eval_lifetimes, 256),
+                            progress=False)  # fmt: skip
+            print(f"scored {out} on {env_id} (test split, {eval_lifetimes} lifetimes) in "
+                  f"{duration(time.monotonic() - began)}", flush=True)  # fmt: skip
         evals[test] = path.name
     summary = {
         **settings,
-        "global_step": trained.global_step,
-        "wall_s": trained.wall_s,
-        "steps_per_s": trained.steps_per_s,
-        "parameters": sum(p.numel() for p in trained.policy.parameters()),
+        "global_step": global_step,
+        "wall_s": wall_s,
+        "steps_per_s": global_step / wall_s,
+        "parameters": sum(p.numel() for p in policy.parameters()),
         "evals": evals,
     }
     summary_path.write_text(json.dumps(summary, indent=2) + "\n")
@@ -164,12 +192,13 @@ def _job(base: Args, regime: str, budget: int, seed: int, folder: Path) -> Args:
     return dataclasses.replace(base, env_id=REGIMES[regime][0], total_timesteps=budget, seed=seed, out=str(folder))
 
 
-def _run_all(jobs: list[Args], exp: Experiment) -> list[dict[str, Any]]:
+def _run_all(jobs: list[tuple[Args, tuple[str, ...]]], exp: Experiment) -> list[dict[str, Any]]:
+    """Run ``(args, tests)`` jobs, ``exp.workers`` at a time, in order of submission."""
     if exp.workers <= 1 or len(jobs) <= 1:
-        return [run_one(a, exp.eval_lifetimes, exp.eval_seed, exp.resume) for a in jobs]
+        return [run_one(a, exp.eval_lifetimes, exp.eval_seed, exp.resume, tests) for a, tests in jobs]
     ctx = multiprocessing.get_context("spawn")  # fresh workers: no inherited torch thread pools
     with cf.ProcessPoolExecutor(max_workers=exp.workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_one, a, exp.eval_lifetimes, exp.eval_seed, exp.resume) for a in jobs]
+        futures = [pool.submit(run_one, a, exp.eval_lifetimes, exp.eval_seed, exp.resume, t) for a, t in jobs]
         return [f.result() for f in futures]
 
 
@@ -266,12 +295,14 @@ def _smooth(y: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-def _read_log(run_dir: Path) -> dict[str, np.ndarray]:
-    import csv
-
+def _read_rows(run_dir: Path) -> list[dict[str, float]]:
     with (run_dir / "train_log.csv").open() as f:
-        rows = list(csv.DictReader(f))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def _read_log(run_dir: Path) -> dict[str, np.ndarray]:
+    rows = _read_rows(run_dir)
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
 
 
 def plot_learning_curves(groups: dict[str, list[tuple[str, Path]]], path: Path) -> Path:
@@ -536,23 +567,17 @@ def main(argv: Sequence[str] | None = None, description: str | None = None) -> P
     start = time.monotonic()
     runs = Path(exp.runs)
 
-    backbone_summaries: dict[str, dict[str, Any]] = {}
-    if exp.compare_backbones:
-        jobs = [
-            _job(
-                dataclasses.replace(base, backbone=name),
-                "ns",
-                exp.compare_backbones,
-                seeds[0],
-                runs / "backbones" / name,
-            )
-            for name in BACKBONES
-        ]
-        backbone_summaries = dict(zip(BACKBONES, _run_all(jobs, exp)))
-
     keys = [(b, r, s) for b in budgets for r in regimes for s in seeds]
-    jobs = [_job(base, r, b, s, runs / f"{b}" / f"{r}-seed{s}") for b, r, s in keys]
-    summaries = dict(zip(keys, _run_all(jobs, exp)))
+    jobs = [(_job(base, r, b, s, runs / f"{b}" / f"{r}-seed{s}"), tuple(TESTS)) for b, r, s in keys]
+    names = list(BACKBONES) if exp.compare_backbones else []
+    for name in names:  # the comparison is scored on the NS test only
+        job = _job(
+            dataclasses.replace(base, backbone=name), "ns", exp.compare_backbones, seeds[0], runs / "backbones" / name
+        )
+        jobs.append((job, ("ns",)))
+    done = _run_all(jobs, exp)
+    summaries = dict(zip(keys, done))
+    backbone_summaries = dict(zip(names, done[len(keys) :]))
     random_paths = random_baseline(base, runs / "random", exp.eval_lifetimes, exp.eval_seed)
     path = write_results(exp, base, summaries, random_paths, backbone_summaries, time.monotonic() - start, argv)
     print(f"wrote {path}")

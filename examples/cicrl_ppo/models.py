@@ -322,7 +322,7 @@ class GatedDeltaNetLayer(Backbone):
     are per head and data-dependent. Head outputs are RMS-normalised and gated by SiLU of the input.
     State: ``S [B, H, d_head, d_head]`` and the convolution's last ``conv_kernel − 1`` inputs.
 
-    ``step`` applies the update literally; ``forward_sequence`` computes the same recurrence
+    ``step`` applies the update one step at a time; ``forward_sequence`` computes the same recurrence
     chunkwise: within a chunk, writing ``S_t = α_t S_{t-1} + δ_t k_tᵀ`` with
     ``δ_t = β_t (v_t − α_t S_{t-1} k_t)``, the ``δ`` of all steps solve one unit lower-triangular
     system, and outputs and the final state follow by matrix products (decays taken in log space;
@@ -333,6 +333,8 @@ class GatedDeltaNetLayer(Backbone):
         super().__init__()
         if d_model % heads:
             raise ValueError(f"d_model ({d_model}) must be divisible by heads ({heads})")
+        if conv_kernel < 2:
+            raise ValueError(f"conv_kernel must be >= 2, got {conv_kernel}")
         self.heads, self.d_head, self.kernel = heads, d_model // heads, conv_kernel
         inner = heads * self.d_head
         self.qkv = nn.Linear(d_model, 3 * inner, bias=False)
@@ -342,7 +344,7 @@ class GatedDeltaNetLayer(Backbone):
             self.conv.add_(0.1 * torch.randn_like(self.conv) / math.sqrt(conv_kernel))
         self.beta = nn.Linear(d_model, heads)
         self.alpha = nn.Linear(d_model, heads)
-        # α ≈ 0.99–0.999 at the start: memory spans hundreds of steps before training shapes it
+        # α ≈ 0.992–0.998 at the start: memory spans hundreds of steps before training shapes it
         self.a_log = nn.Parameter(torch.log(torch.empty(heads).uniform_(1.0, 4.0)))
         self.dt_bias = nn.Parameter(torch.full((heads,), math.log(math.expm1(0.002))))
         self.gate = nn.Linear(d_model, inner)
