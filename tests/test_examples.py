@@ -129,3 +129,7 @@ def test_static_vs_ns_experiment_writes_results_and_reuses_runs(tmp_path):
     rows = [line for line in text.splitlines() if line.startswith("| ")]
     regenerated = (tmp_path / "docs" / "RESULTS.md").read_text().splitlines()
     assert [line for line in regenerated if line.startswith("| ")] == rows  # same numbers from the reused runs
+    # an interrupted run (summary not yet written) keeps its finished training and evaluations
+    (tmp_path / "runs" / "256" / "ns-seed0" / "summary.json").unlink()
+    resumed = _run("static_vs_ns_experiment.py", *args, cwd=tmp_path)
+    assert "reusing the trained policy" in resumed.stdout and "scored" not in resumed.stdout
