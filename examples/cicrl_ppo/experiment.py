@@ -408,6 +408,40 @@ def _verdicts(rows: dict[str, Scored], random: Scored, n_boot: int) -> tuple[lis
     return lines, facts
 
 
+def _reading(gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]], largest: int) -> list[str]:
+    """The verdicts over every budget, in plain words."""
+
+    def budgets_where(test) -> str:
+        hits = sorted(
+            {f"{b:,}" for b, _, rows, facts in gap_rows if test(rows, facts)}, key=lambda x: int(x.replace(",", ""))
+        )
+        return ", ".join(hits) if hits else "none"
+
+    met = budgets_where(lambda rows, facts: facts["switch_target"])
+    above = budgets_where(lambda rows, facts: all(facts.get(f"{k}_above_random_ns") for k in rows))
+    adapts = sorted(
+        {f"{REGIMES[k][1]} at {b:,}" for b, _, rows, facts in gap_rows for k in rows if facts[f"{k}_adapts"]}
+    )
+    lines = [
+        "## Reading",
+        "",
+        f"- Target, Non-Static-trained Δ_Switch above Static-trained with non-overlapping CIs — budgets where met: "
+        f"{met}.",
+        f"- Every trained policy above random on the NS test (Seq-Return, CIs apart) — budgets: {above}.",
+        f"- In-context adaptation (Static test Δ_Adapt above 0, CI included): {', '.join(adapts) or 'none'}.",
+        f"- The CICRL paper trains 1e10 steps per model (Table 5); the largest budget here, {largest:,}, is "
+        f"{1e10 / largest:,.0f} times less.",
+    ]
+    if met == "none":
+        lines.append(
+            "- The effect needs policies that use their context: Δ_Switch measures what stale context costs after a "
+            "change, so it can only separate training regimes once Δ_Adapt is clearly positive. Until then both "
+            "regimes' Δ_Switch sit at 0 within noise, and the budget this effect needs is larger than the largest "
+            "run here."
+        )
+    return [*lines, ""]
+
+
 def write_results(
     exp: Experiment,
     base: Args,
@@ -474,7 +508,7 @@ def write_results(
         f"{', '.join(map(str, seeds))}.",
         f"- Machine: {platform.machine()}, {os.cpu_count()} CPU cores (shared), Python {platform.python_version()}, "
         f"torch {torch.__version__}, cicrl-bench {cicrl_bench.__version__}, one torch thread per run, "
-        f"{exp.workers} run(s) at once.",
+        f"{exp.workers} run(s) at once; load average {os.getloadavg()[0]:.1f} when this file was written.",
         f"- Training speed: {min(sps):,.0f}–{max(sps):,.0f} env steps/s (rollout + update); total wall time of "
         f"the command: {duration(wall_s)}. One hour of one core at the mean speed is about "
         f"{3600 * float(np.mean(sps)) / 1e6:.0f}M steps.",
@@ -544,6 +578,7 @@ def write_results(
         if len(budgets) > 1:
             png = plot_budgets(budgets, by_budget, figures / "budgets.png")
             lines += [f"![Δ_Switch and Seq-Return vs budget](results/{png.name})", ""]
+        lines += _reading(gap_rows, max(budgets))
     path = out / "RESULTS.md"
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
     return path
