@@ -25,7 +25,7 @@ def play(world, rng, steps, digest):
 
 
 def fresh_world(obs_mode, split):
-    kwargs = {"split": "test", "levels": ["example_car", "cartpole", "maze"]} if split == "test" else {"size": "S"}
+    kwargs = {"split": "test", "levels": ["car_jump", "lander", "maze"]} if split == "test" else {"size": "S"}
     return KinetixWorld(obs_mode=obs_mode, image_size=32, max_steps=60, level_every=2, **kwargs)
 
 

@@ -14,6 +14,8 @@ from cicrl_bench.kinetix.simulator import Simulation
 from cicrl_bench.kinetix.world import DEFAULT_IMAGE_SIZE, KinetixWorld
 from cicrl_bench.resources import levels_dir
 
+EXAMPLE_CAR = str(levels_dir() / "examples" / "example_car.json")
+
 LEVELS = sorted((levels_dir() / "kinetix").glob("*.json"))
 
 
@@ -24,9 +26,7 @@ def colour_counts(image, level):
 
 def test_default_pixel_size_is_at_least_kinetix_125():
     assert DEFAULT_IMAGE_SIZE >= 125
-    assert KinetixWorld(split="test", levels=["example_car"]).observation_space.shape == (DEFAULT_IMAGE_SIZE,) * 2 + (
-        3,
-    )
+    assert KinetixWorld(split="test", levels=[EXAMPLE_CAR]).observation_space.shape == (DEFAULT_IMAGE_SIZE,) * 2 + (3,)
 
 
 @pytest.mark.parametrize("size", [DEFAULT_IMAGE_SIZE, 64])
@@ -61,7 +61,7 @@ def test_a_shape_thinner_than_a_pixel_keeps_its_colour_next_to_others():
 
 
 def test_observations_and_frames_are_writable_arrays_the_caller_owns():
-    world = KinetixWorld(split="test", levels=["example_car"], image_size=64, render_size=96)
+    world = KinetixWorld(split="test", levels=[EXAMPLE_CAR], image_size=64, render_size=96)
     rng = np.random.default_rng(0)
     world.begin_lifetime(rng)
     first = world.reset_world(world.make_dynamics({}, rng), rng)

@@ -160,10 +160,10 @@ def test_jointed_bodies_do_not_collide():
 
 
 def test_sampled_profiles_stay_inside_table4_and_reach_the_simulation():
-    """Table 4 through the path the env takes: ``KinetixWorld.make_dynamics`` → ``PhysicsProfile`` → pymunk."""
+    """Table 4 through the path training takes: ``KinetixWorld.make_dynamics`` → ``PhysicsProfile`` → pymunk."""
     from cicrl_bench.kinetix.world import KinetixWorld
 
-    world = KinetixWorld(split="test", levels=["example_car"], obs_mode="symbolic")
+    world = KinetixWorld(split="train", size="S", obs_mode="symbolic")
     rng = np.random.default_rng(0)
     profiles = [world.make_dynamics({}, rng) for _ in range(2000)]
     g = {
@@ -308,7 +308,7 @@ def test_step_rejects_non_numeric_actions_naming_the_action(action, error):
 def test_an_unvalidated_level_with_impossible_masses_is_refused_before_pymunk_sees_it():
     from dataclasses import replace
 
-    level = lv.load(levels_dir() / "kinetix" / "example_car.json")
+    level = lv.load(levels_dir() / "examples" / "example_car.json")
     tiny = (level.bodies[0], replace(level.bodies[1], radius=1e-300), *level.bodies[2:])
     with pytest.raises(lv.LevelError, match=r"bodies\[1\] \('wheel_back'\): mass 0\.0"):
         Simulation(replace(level, bodies=tiny), ph.PhysicsProfile(level.physics))

@@ -178,7 +178,7 @@ def test_every_world_option_is_reachable_from_the_env():
     env = gym.make(
         "CICRL/Kinetix-NS-v0",
         split="test",
-        levels=["example_car"],
+        levels=[EXAMPLE_CAR],
         render_mode="rgb_array",
         render_size=48,
         image_size=32,
