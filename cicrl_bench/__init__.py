@@ -9,7 +9,7 @@ live in :mod:`cicrl_bench.xland` and :mod:`cicrl_bench.kinetix`; :class:`Lifetim
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 from .domain import Domain, DynamicsSource
 from .evaluation import EvaluationResult, RandomAgent, evaluate

@@ -458,32 +458,32 @@ class _World:
         self.changed = self.pos
 
     def near(self, envs, is_tile, a, b, dirs_a, dirs_b):
-        """Evaluate near-checks of worlds ``envs``: ``(kept, hits, anchors, flat anchors)``.
+        """Evaluate near-checks of worlds ``envs``: ``(kept, hits, centres, flat centres)``.
 
         An agent check (``is_tile`` False) looks for ``a`` in directions ``dirs_a`` around the
         agent. A tile check looks around the changed cell: for ``b`` in ``dirs_a`` if the cell holds
         ``a``, for ``a`` in ``dirs_b`` if it holds ``b``. Direction sets are :func:`_dir_masks`.
         ``kept`` indexes the checks that can match at all; the matching directions (a mask) and
-        the anchor cells (in the world and in the batch) are given for those only.
+        the centre cells of the checks (in the world and in the batch) are given for those only.
         """
-        anchor = np.where(is_tile, self.changed[envs], self.pos[envs])
-        anchor_at = self.base[envs] + anchor
-        cell = self.codes[anchor_at]
+        centre = np.where(is_tile, self.changed[envs], self.pos[envs])
+        centre_at = self.base[envs] + centre
+        cell = self.codes[centre_at]
         side_a = ~is_tile | (cell == a)
         side_b = is_tile & (cell == b)
         kept = _which(side_a | side_b)
-        anchor, anchor_at = anchor[kept], anchor_at[kept]
-        found = self.codes[self.neighbours[anchor] + (anchor_at - anchor)[:, None]]
-        found *= self.inside[anchor]
+        centre, centre_at = centre[kept], centre_at[kept]
+        found = self.codes[self.neighbours[centre] + (centre_at - centre)[:, None]]
+        found *= self.inside[centre]
         want_a = np.where(is_tile[kept], b[kept], a[kept])
         hits = _dir_masks(found == want_a[:, None]) & np.where(side_a[kept], dirs_a[kept], 0)
         hits |= _dir_masks(found == a[kept, None]) & np.where(side_b[kept], dirs_b[kept], 0)
-        return kept, hits, anchor, anchor_at
+        return kept, hits, centre, centre_at
 
-    def neighbour_cells(self, anchor: np.ndarray, anchor_at: np.ndarray, hits: np.ndarray):
-        """``(flat cells, index of the anchor)`` of the neighbours ``hits`` (direction masks)."""
+    def neighbour_cells(self, centre: np.ndarray, centre_at: np.ndarray, hits: np.ndarray):
+        """``(flat cells, index of the centre)`` of the neighbours ``hits`` (direction masks)."""
         row, direction = np.nonzero(hits.view(np.bool_).reshape(-1, 4))
-        return self.neighbours[anchor[row], direction] + (anchor_at[row] - anchor[row]), row
+        return self.neighbours[centre[row], direction] + (centre_at[row] - centre[row]), row
 
 
 def _apply_action(state: XLandState, world: _World, actions: np.ndarray) -> None:
@@ -548,7 +548,7 @@ def _apply_rules(state: XLandState, world: _World, actions: np.ndarray) -> None:
         hold = _which(cat == _R_HOLD)
         fired[hold] = pocket[envs[hold]] == a[hold]
         near = _which(cat >= _R_AGENT)
-        kept, hits, anchor, anchor_at = world.near(
+        kept, hits, centre, centre_at = world.near(
             envs[near], cat[near] == _R_TILE, a[near], b[near], dirs_a[pairs[near]], dirs_b[pairs[near]]
         )
         near = near[kept]
@@ -565,10 +565,10 @@ def _apply_rules(state: XLandState, world: _World, actions: np.ndarray) -> None:
         row_of = np.empty(len(pairs), dtype=np.int64)
         row_of[near] = np.arange(len(near))
         rows = row_of[first[cat[first] >= _R_AGENT]]
-        cells, row = world.neighbour_cells(anchor[rows], anchor_at[rows], hits[rows])
+        cells, row = world.neighbour_cells(centre[rows], centre_at[rows], hits[rows])
         codes[cells] = product[near[rows[row]]]
         rows = rows[cat[near[rows]] == _R_TILE]
-        codes[anchor_at[rows]] = leftovers[pairs[near[rows]]]
+        codes[centre_at[rows]] = leftovers[pairs[near[rows]]]
 
         last_done = np.full(n_env, n_env * n_slots)
         last_done[envs[first]] = pairs[first]

@@ -148,14 +148,14 @@ def _put_goals(m: _Map, step: Step, strict: bool) -> _Goals:
     """Poses (agent cell, facing) from which putting down realises the step."""
     f, o = step.direction, step.offset
     goals: _Goals = {}
-    anchors: list[tuple[tuple[int, int], tuple[int, int] | None]]  # (put cell, the object beside it)
+    spots: list[tuple[tuple[int, int], tuple[int, int] | None]]  # (put cell, the object beside it)
     if step.kind == PUT:
-        anchors = [((y, x), None) for y in range(m.h) for x in range(m.w) if m.free[y, x]]
+        spots = [((y, x), None) for y in range(m.h) for x in range(m.w) if m.free[y, x]]
     elif o is not None and step.target is not None:
-        anchors = [((ty - _DY[o], tx - _DX[o]), (ty, tx)) for ty, tx in m.cells_of(step.target)]
+        spots = [((ty - _DY[o], tx - _DX[o]), (ty, tx)) for ty, tx in m.cells_of(step.target)]
     else:
         return goals
-    for (py, px), target in anchors:
+    for (py, px), target in spots:
         ay, ax = py - _DY[f], px - _DX[f]
         if not (m.is_free(py, px) and m.is_free(ay, ax)):
             continue
