@@ -13,7 +13,12 @@ Layers, each importing only those before it:
    :mod:`~cicrl_bench.kinetix.render` (pixel and symbolic observations) and
    :mod:`~cicrl_bench.kinetix.generator` (procedural training levels);
 5. :mod:`~cicrl_bench.kinetix.world` (the domain the lifetime drives) and
-   :mod:`~cicrl_bench.kinetix.env` (the gymnasium environment).
+   :mod:`~cicrl_bench.kinetix.env` (the gymnasium environment);
+6. the test split's evidence: :mod:`~cicrl_bench.kinetix.feasibility` (per-level physics rules),
+   :mod:`~cicrl_bench.kinetix.profile_set` (the shipped test physics),
+   :mod:`~cicrl_bench.kinetix.solver` (the physics-aware reference solver),
+   :mod:`~cicrl_bench.kinetix.validity` (the per-level checks and records) and
+   :mod:`~cicrl_bench.kinetix.agents` (the solver and best-fixed-policy calibration agents).
 
 The names below are imported on first use, so ``import cicrl_bench.kinetix.level`` does not load
 pymunk.
@@ -25,12 +30,20 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the names below, for type checkers; at run time they load on first use
+    from cicrl_bench.kinetix.agents import FixedBestAgent, SolverAgent
     from cicrl_bench.kinetix.env import KinetixEnv
     from cicrl_bench.kinetix.level import Level, LevelError, load, loads, save
     from cicrl_bench.kinetix.physics import TABLE4, GlobalPhysics, PhysicsProfile, drift_physics, sample_profile
+    from cicrl_bench.kinetix.profile_set import load_test_profiles
+    from cicrl_bench.kinetix.solver import Plan, solve
     from cicrl_bench.kinetix.world import KinetixWorld, level_pool
 
 _EXPORTS = {
+    "FixedBestAgent": "agents",
+    "SolverAgent": "agents",
+    "load_test_profiles": "profile_set",
+    "Plan": "solver",
+    "solve": "solver",
     "KinetixEnv": "env",
     "KinetixWorld": "world",
     "level_pool": "world",
@@ -48,18 +61,23 @@ _EXPORTS = {
 
 __all__ = [
     "TABLE4",
+    "FixedBestAgent",
     "GlobalPhysics",
     "KinetixEnv",
     "KinetixWorld",
     "Level",
     "LevelError",
     "PhysicsProfile",
+    "Plan",
+    "SolverAgent",
     "drift_physics",
     "level_pool",
     "load",
+    "load_test_profiles",
     "loads",
     "sample_profile",
     "save",
+    "solve",
 ]
 
 
