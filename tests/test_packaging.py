@@ -21,6 +21,7 @@ def wheel(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_wheel_contains_levels_and_schema(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {p.relative_to(REPO).as_posix() for p in (REPO / "levels").rglob("*.json")}
@@ -28,6 +29,7 @@ def test_wheel_contains_levels_and_schema(wheel):
     assert "cicrl_bench/kinetix/level.schema.json" in names
 
 
+@pytest.mark.slow
 def test_installed_package_finds_its_levels(wheel, tmp_path):
     target = tmp_path / "site"
     subprocess.run(

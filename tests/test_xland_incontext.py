@@ -146,6 +146,7 @@ def test_the_depth_schedule_draws_candidates_from_every_depth():
 
 
 # -- determinism ------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_results_do_not_depend_on_batching_or_sharding(name):
     def run(**how):

@@ -42,6 +42,7 @@ def test_oracle_solves_a_hand_built_chain():
     assert sum(ok for ok, _ in results) >= 9
 
 
+@pytest.mark.slow
 def test_oracle_success_rate_on_generated_rulesets():
     rates = {}
     for preset, floor in (("trivial", 0.9), ("small", 0.8)):
