@@ -6,20 +6,20 @@ starts at once. Episodes whose phases have the same ``key`` share the same dynam
 the domain makes new dynamics (always different from every other key's dynamics in that lifetime).
 ``params`` tell the domain *what kind* of dynamics to make:
 
-====================  =======================================  ==================================
-schedule              keys                                     params
-====================  =======================================  ==================================
-``static``            all 0                                    ``{}``
-``fixed``             a new key every ``n`` episodes           ``{}``
-``random`` (``ns``)   phase lengths ``N ~ U{n_min..n_max}``    ``{}``
-``dr``                a new key every episode                  ``{}``
-``static_then_fast``  static until ``boundary``, then fast     ``{}``
-``fast_then_static``  fast until ``boundary``, then static     ``{}``
-``ab_loop``           0, 1, 0, 1, ... each ``period`` episodes ``{}``
-``depth``             one key per depth                        ``{"depth": d}``, d = 0..max_depth
-``cosmetic``          phase lengths as ``random``              ``{"cosmetic": k}``, k = phase key
-``linear`` & co.      one key per α regime                     ``{"alpha": α_t, "regime": r}``
-====================  =======================================  ==================================
+====================  ==========================================  ==================================
+schedule              keys                                        params
+====================  ==========================================  ==================================
+``static``            all 0                                       ``{}``
+``fixed``             a new key every ``n`` episodes              ``{}``
+``random`` (``ns``)   phase lengths ``N ~ U{n_min..n_max}``       ``{}``
+``dr``                a new key every episode                     ``{}``
+``static_then_fast``  static until ``boundary``, then fast        ``{}``
+``fast_then_static``  fast until ``boundary``, then static        ``{}``
+``ab_loop``           0, 1, 0, 1, ... each ``period`` episodes    ``{}``
+``depth``             one key per depth                           ``{"depth": d}``, d = 0..max_depth
+``cosmetic``          phase lengths as ``random``                 ``{"cosmetic": k}``, k = phase key
+``linear`` & co.      one key per α regime                        ``{"alpha": α_t, "regime": r}``
+====================  ==========================================  ==================================
 
 A schedule states the param keys its phases carry (:attr:`Schedule.phase_params`) and a domain the
 ones it makes dynamics for (:attr:`~cicrl_bench.domain.DynamicsSource.phase_params`), so an env
