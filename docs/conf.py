@@ -6,14 +6,16 @@ Pages are Markdown (myst-parser); the API reference is generated from the docstr
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))  # document this checkout's package, installed or not
+DOCS = Path(__file__).resolve().parent
+sys.path[:0] = [str(DOCS.parent), str(DOCS)]  # document this checkout's package, installed or not
 
 import cicrl_bench  # noqa: E402
+import generated  # noqa: E402
+
+generated.write_all(DOCS / "_generated")
 
 project = "cicrl-bench"
 author = "The cicrl-bench authors"
