@@ -12,14 +12,15 @@ from pathlib import Path
 DOCS = Path(__file__).resolve().parent
 sys.path[:0] = [str(DOCS.parent), str(DOCS)]  # document this checkout's package, installed or not
 
-import cicrl_bench  # noqa: E402
 import generated  # noqa: E402
+
+import cicrl_bench  # noqa: E402
 
 generated.write_all(DOCS / "_generated")
 
 project = "cicrl-bench"
 author = "The cicrl-bench authors"
-copyright = "the cicrl-bench authors, MIT licence"  # noqa: A001 (Sphinx's name)
+copyright = "the cicrl-bench authors, MIT licence"
 version = release = cicrl_bench.__version__
 
 extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.mathjax"]
@@ -62,10 +63,18 @@ def gymnasium_style_to_rest(lines: list[str]) -> list[str]:
     return out
 
 
-def convert_docstring(app, what, name, obj, options, lines):  # noqa: ARG001 (Sphinx's signature)
+def convert_docstring(app, what, name, obj, options, lines):
     if any(line.startswith("## ") for line in lines):
         lines[:] = gymnasium_style_to_rest(lines)
 
 
+def add_results_page(app, docname, source):
+    """The experiment page, ``docs/RESULTS.md``, is written by ``examples/static_vs_ns_experiment.py``;
+    it joins the index's reference toctree when it exists, so a checkout without it builds too."""
+    if docname == "index" and (DOCS / "RESULTS.md").is_file():
+        source[0] = source[0].replace("\nresults-format\n", "\nresults-format\nRESULTS\n", 1)
+
+
 def setup(app):
     app.connect("autodoc-process-docstring", convert_docstring)
+    app.connect("source-read", add_results_page)

@@ -90,10 +90,24 @@ def xland_presets() -> str:
     from cicrl_bench.xland.generator import PRESETS
 
     rows = [
-        (f"`{name}`", c.depth, c.prune_prob, c.num_distractor_rules, c.sample_distractor_rules, c.num_distractor_objects)
+        (
+            f"`{name}`",
+            c.depth,
+            c.prune_prob,
+            c.num_distractor_rules,
+            c.sample_distractor_rules,
+            c.num_distractor_objects,
+        )
         for name, c in PRESETS.items()
     ]
-    header = ["preset", "depth", "prune prob.", "distractor rules (max)", "count drawn in [0, max]", "distractor objects"]
+    header = [
+        "preset",
+        "depth",
+        "prune prob.",
+        "distractor rules (max)",
+        "count drawn in [0, max]",
+        "distractor objects",
+    ]
     return markdown_table(header, rows)
 
 
@@ -110,7 +124,8 @@ def kinetix_physics() -> tuple[str, str]:
     rows.append(("`motor_speed`", f"U({low:g}, {high:g}) (not in Table 4)", defaults.motor_speed))
     table4 = markdown_table(["parameter", "sampled as", "Jax2D default"], rows)
     drift = markdown_table(
-        ["drifting parameter", "α = 0", "α = 1"], [(f"`{k}`", f"{DRIFT_START[k]:g}", f"{DRIFT_END[k]:g}") for k in DRIFT_START]
+        ["drifting parameter", "α = 0", "α = 1"],
+        [(f"`{k}`", f"{DRIFT_START[k]:g}", f"{DRIFT_END[k]:g}") for k in DRIFT_START],
     )
     return table4, drift
 
