@@ -32,6 +32,7 @@ from support import ToyDomain  # noqa: E402
 from cicrl_bench import evaluate  # noqa: E402
 from cicrl_bench.lifetime import LifetimeEnv  # noqa: E402
 from cicrl_bench.metrics import bootstrap_ci  # noqa: E402
+from cicrl_bench.schedules import FixedSwitching  # noqa: E402
 
 XLAND = "CICRL/XLand-NS-v0"
 
@@ -332,10 +333,12 @@ def test_sb3_extractors_read_what_the_encoders_read():
 
 # -- in-context learning on a toy lifetime env -------------------------------------------------------
 class _BanditLifetimes(LifetimeEnv):
-    """Which of 4 arms pays changes every U(1, 10) inner episodes of 3 steps: memory of the last
-    paying arm is all that helps (``split`` is accepted for the PPO loop and ignored)."""
+    """Which of 4 arms pays changes every 4 inner episodes of 3 steps (3 phases, each a new arm, in a
+    12-episode lifetime): memory of the last paying arm is all that helps (``split`` is accepted for
+    the PPO loop and ignored)."""
 
-    def __init__(self, *, episodes=12, schedule="random", split="train"):
+    def __init__(self, *, episodes=12, schedule=None, split="train"):
+        schedule = FixedSwitching(4) if schedule is None else schedule
         super().__init__(ToyDomain(arms=4, length=3), episodes=episodes, schedule=schedule)
 
 
