@@ -133,19 +133,16 @@ class _Builder:
             pos = (float(rng.uniform(x0, max(x0, x1))), float(rng.uniform(y0, max(y0, y1))))
             angle = float(rng.uniform(0, 2 * math.pi))
             if self.free(vertices, radius, pos, angle, None):
-                return self.add_body(
-                    Body(
-                        id=f"b{len(self.bodies)}",
-                        shape="circle" if radius else "polygon",
-                        position=pos,
-                        vertices=vertices,
-                        radius=radius,
-                        angle=angle,
-                        fixed=fixed,
-                        role=role,
-                    )
-                )
+                return self.add_body(self.new_body(vertices, radius, pos, angle, role, fixed=fixed))
         return None
+
+    def new_body(self, vertices, radius: float, pos, angle: float, role: str, *, fixed: bool = False) -> Body:
+        """The next body ``b<n>``: a circle of ``radius`` if it is non-zero, else the polygon ``vertices``."""
+        shape = "circle" if radius else "polygon"
+        return Body(
+            id=f"b{len(self.bodies)}", shape=shape, position=pos, vertices=vertices, radius=radius, angle=angle,
+            fixed=fixed, role=role,
+        )  # fmt: skip
 
     def connected_shape(self, *, revolute: bool, motor: bool) -> bool:
         """Add a shape jointed to an existing body; False if no placement worked."""
@@ -174,18 +171,7 @@ class _Builder:
                 continue
             if not self.free(vertices, radius, pos, angle, t):
                 continue
-            i = self.add_body(
-                Body(
-                    id=f"b{len(self.bodies)}",
-                    shape="circle" if radius else "polygon",
-                    position=pos,
-                    vertices=vertices,
-                    radius=radius,
-                    angle=angle,
-                    role=role,
-                ),
-                t,
-            )
+            i = self.add_body(self.new_body(vertices, radius, pos, angle, role), t)
             if revolute:
                 m = None
                 if motor or rng.random() < 0.5:
