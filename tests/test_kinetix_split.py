@@ -204,12 +204,16 @@ def test_the_fixed_best_plan_wins_and_loses_where_its_record_says(level):
 def test_plans_round_trip_through_json_and_reject_bad_fields():
     plan = Plan(hold=8, slots=(0, 4), values=((0.5, 1.0), (-1.0, 0.25)), delay=3)
     assert Plan.from_json(json.loads(json.dumps(plan.to_json()))) == plan
+    # a retimed plan covers the episode with ceil(256 / hold) segments, the last one cut short
+    long = Plan(hold=20, slots=(0,), values=((1.0,),) * 13)
+    assert Plan.from_json(long.to_json()) == long
     for bad, message in [
         ({"hold": 0, "slots": [0], "values": []}, "plan.hold must be an integer in 1..256"),
         ({"hold": 8, "slots": [9], "values": []}, "plan.slots must be distinct action entries"),
         ({"hold": 8, "slots": [4], "values": [[-0.5]]}, r"plan.values\[0\] entry for slot 4 must be in \[0, 1\]"),
         ({"hold": 8, "slots": [0], "values": [[0.1]], "extra": 1}, "unknown keys"),
         ({"controller": "hover", "params": {}}, "must give every parameter"),
+        ({"hold": 20, "slots": [0], "values": [[0.0]] * 14}, "at most 13 rows"),
     ]:
         with pytest.raises(ValueError, match=message):
             Plan.from_json(bad)

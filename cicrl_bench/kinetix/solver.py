@@ -138,8 +138,9 @@ class Plan:
         ):
             raise ValueError(f"{where}.slots must be distinct action entries 0..{ACTION_SIZE - 1}, got {show(slots)}")
         rows = data.get("values")
-        if not isinstance(rows, list) or len(rows) * hold > EPISODE_STEPS:
-            raise ValueError(f"{where}.values must be a list of at most {EPISODE_STEPS // hold} rows, got {show(rows)}")
+        most = -(-EPISODE_STEPS // hold)  # the last segment may be cut short by the episode's end
+        if not isinstance(rows, list) or len(rows) > most:
+            raise ValueError(f"{where}.values must be a list of at most {most} rows, got {show(rows)}")
         values = []
         for k, row in enumerate(rows):
             if not isinstance(row, list) or len(row) != len(slots):
