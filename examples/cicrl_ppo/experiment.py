@@ -408,8 +408,10 @@ def _verdicts(rows: dict[str, Scored], random: Scored, n_boot: int) -> tuple[lis
     return lines, facts
 
 
-def _reading(gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]], largest: int) -> list[str]:
-    """The verdicts over every budget, in plain words."""
+def _reading(
+    gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]], largest: int, seeds: int, steps_per_s: float
+) -> list[str]:
+    """The verdicts over every budget, in plain words: targets, trend of the gap, what a larger budget costs."""
 
     def budgets_where(test) -> str:
         hits = sorted(
@@ -422,6 +424,8 @@ def _reading(gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]],
     adapts = sorted(
         {f"{REGIMES[k][1]} at {b:,}" for b, _, rows, facts in gap_rows for k in rows if facts[f"{k}_adapts"]}
     )
+    gaps = [(b, *facts["gap"]) for b, _, _, facts in sorted(gap_rows, key=lambda row: row[:2])]
+    excluding = [f"{b:,}" for b, _, lo, hi in gaps if lo > 0 or hi < 0]
     lines = [
         "## Reading",
         "",
@@ -429,17 +433,42 @@ def _reading(gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]],
         f"{met}.",
         f"- Every trained policy above random on the NS test (Seq-Return, CIs apart) — budgets: {above}.",
         f"- In-context adaptation (Static test Δ_Adapt above 0, CI included): {', '.join(adapts) or 'none'}.",
+        "- The paired Δ_Switch difference (Non-Static − Static) from the smallest to the largest budget: "
+        + ", ".join(f"{_num(d)} [{_num(lo)}, {_num(hi)}]" for _, d, lo, hi in gaps)
+        + (f"; its CI excludes 0 at {', '.join(excluding)}." if excluding else "; every CI includes 0."),
         f"- The CICRL paper trains 1e10 steps per model (Table 5); the largest budget here, {largest:,}, is "
-        f"{1e10 / largest:,.0f} times less.",
+        f"{1e10 / largest:,.0f} times less. At {steps_per_s:,.0f} steps/s, ten times the largest budget takes about "
+        f"{duration(10 * largest / steps_per_s)} per regime on one core of this machine, and 1e9 steps about "
+        f"{1e9 / steps_per_s / 86400:,.1f} days.",
     ]
-    if met == "none":
+    if seeds == 1:
+        lines.append(
+            "- One training seed per regime: the CIs cover the test lifetimes, not the spread between training runs, "
+            "so a difference between regimes at one budget can be a training-seed effect (`--train-seeds 0,1,2` "
+            "measures it)."
+        )
+    if met == "none" and not adapts:
         lines.append(
             "- The effect needs policies that use their context: Δ_Switch measures what stale context costs after a "
             "change, so it can only separate training regimes once Δ_Adapt is clearly positive. Until then both "
             "regimes' Δ_Switch sit at 0 within noise, and the budget this effect needs is larger than the largest "
             "run here."
         )
+    elif met == "none":
+        lines.append(
+            "- In-context adaptation has begun to emerge, but the Δ_Switch gap between the regimes is not resolved at "
+            "these budgets: the budget the effect needs is larger than the largest run here (more test lifetimes "
+            "narrow the CIs; more training seeds tell a regime effect from a seed effect)."
+        )
     return [*lines, ""]
+
+
+def _span(run_dirs: Sequence[Path]) -> float:
+    """Seconds from the first run's training start (its ``args.json``) to the last run's end (its
+    ``summary.json``): the experiment's wall time, also when a later invocation reuses the runs."""
+    starts = [(d / "args.json").stat().st_mtime for d in run_dirs]
+    ends = [(d / "summary.json").stat().st_mtime for d in run_dirs]
+    return max(ends) - min(starts)
 
 
 def write_results(
@@ -476,6 +505,8 @@ def write_results(
 
     example = next(iter(summaries.values()))
     sps = [s["steps_per_s"] for s in summaries.values()]
+    every = [*summaries.values(), *backbone_summaries.values()]
+    span = _span([Path(s["args"]["out"]) for s in every])
     lines = [
         "# Static vs non-stationary training on XLand-NS",
         "",
@@ -509,9 +540,11 @@ def write_results(
         f"- Machine: {platform.machine()}, {os.cpu_count()} CPU cores (shared), Python {platform.python_version()}, "
         f"torch {torch.__version__}, cicrl-bench {cicrl_bench.__version__}, one torch thread per run, "
         f"{exp.workers} run(s) at once; load average {os.getloadavg()[0]:.1f} when this file was written.",
-        f"- Training speed: {min(sps):,.0f}–{max(sps):,.0f} env steps/s (rollout + update); total wall time of "
-        f"the command: {duration(wall_s)}. One hour of one core at the mean speed is about "
-        f"{3600 * float(np.mean(sps)) / 1e6:.0f}M steps.",
+        f"- Training speed: {min(sps):,.0f}–{max(sps):,.0f} env steps/s per run (rollout + update, one core each); "
+        f"training wall time summed over the runs: {duration(sum(s['wall_s'] for s in every))}. The runs span "
+        f"{duration(span)} from the first training start to the last evaluation's end ({exp.workers} at once); the "
+        f"invocation that wrote this file took {duration(wall_s)} (finished runs are reused). One hour of one core "
+        f"at the mean speed is about {3600 * float(np.mean(sps)) / 1e6:.1f}M steps.",
         "",
     ]
     if backbone_summaries:
@@ -578,7 +611,7 @@ def write_results(
         if len(budgets) > 1:
             png = plot_budgets(budgets, by_budget, figures / "budgets.png")
             lines += [f"![Δ_Switch and Seq-Return vs budget](results/{png.name})", ""]
-        lines += _reading(gap_rows, max(budgets))
+        lines += _reading(gap_rows, max(budgets), len(seeds), float(np.mean(sps)))
     path = out / "RESULTS.md"
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
     return path
