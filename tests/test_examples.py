@@ -121,7 +121,8 @@ def test_static_vs_ns_experiment_writes_results_and_reuses_runs(tmp_path):
     text = (tmp_path / "docs" / "RESULTS.md").read_text()
     for needle in ("GRU (Static)", "GRU (Non-Static)", "GRU (DR)", "| Random |", "Δ_Switch", "Backbone comparison",
                    "How the gap moves with budget", "static_vs_ns_experiment.py --num-envs 4", "The runs span",
-                   "One training seed per regime", "The paired Δ_Switch difference"):  # fmt: skip
+                   "One training seed per regime", "The paired Δ_Switch difference",
+                   "Highest NS-test Seq-Return at this budget"):  # fmt: skip
         assert needle in text
     figures = sorted(p.name for p in (tmp_path / "docs" / "results").iterdir())
     assert figures == ["adaptation_128.png", "adaptation_256.png", "budgets.png", "learning_curves.png"]

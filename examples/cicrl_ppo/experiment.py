@@ -409,7 +409,11 @@ def _verdicts(rows: dict[str, Scored], random: Scored, n_boot: int) -> tuple[lis
 
 
 def _reading(
-    gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]], largest: int, seeds: int, steps_per_s: float
+    gap_rows: list[tuple[int, int, dict[str, Scored], dict[str, Any]]],
+    random: Scored,
+    largest: int,
+    seeds: int,
+    steps_per_s: float,
 ) -> list[str]:
     """The verdicts over every budget, in plain words: targets, trend of the gap, what a larger budget costs."""
 
@@ -425,7 +429,21 @@ def _reading(
         {f"{REGIMES[k][1]} at {b:,}" for b, _, rows, facts in gap_rows for k in rows if facts[f"{k}_adapts"]}
     )
     gaps = [(b, *facts["gap"]) for b, _, _, facts in sorted(gap_rows, key=lambda row: row[:2])]
-    excluding = [f"{b:,}" for b, _, lo, hi in gaps if lo > 0 or hi < 0]
+    above_zero = [f"{b:,}" for b, _, lo, _ in gaps if lo > 0]
+    below_zero = [f"{b:,}" for b, _, _, hi in gaps if hi < 0]
+    sign = [f"above 0 at {', '.join(above_zero)}"] if above_zero else []
+    sign += [f"below 0 (the opposite of the paper's sign) at {', '.join(below_zero)}"] if below_zero else []
+    noisy = []  # random's Δs whose CI excludes 0: what the test lifetimes' sampling noise alone gives
+    for test in ("static", "ns"):
+        for key, name in (
+            ("delta_in_context", "Δ_In-Context"),
+            ("delta_switch", "Δ_Switch"),
+            ("delta_adapt", "Δ_Adapt"),
+        ):
+            lo, hi = random.ci[test][key]
+            if lo > 0 or hi < 0:
+                where = "NS" if test == "ns" else "Static"
+                noisy.append(f"{name} {_num(random.value(test, key))} [{_num(lo)}, {_num(hi)}] on the {where} test")
     lines = [
         "## Reading",
         "",
@@ -435,12 +453,20 @@ def _reading(
         f"- In-context adaptation (Static test Δ_Adapt above 0, CI included): {', '.join(adapts) or 'none'}.",
         "- The paired Δ_Switch difference (Non-Static − Static) from the smallest to the largest budget: "
         + ", ".join(f"{_num(d)} [{_num(lo)}, {_num(hi)}]" for _, d, lo, hi in gaps)
-        + (f"; its CI excludes 0 at {', '.join(excluding)}." if excluding else "; every CI includes 0."),
+        + (f"; its CI lies {' and '.join(sign)}." if sign else "; every CI includes 0."),
         f"- The CICRL paper trains 1e10 steps per model (Table 5); the largest budget here, {largest:,}, is "
         f"{1e10 / largest:,.0f} times less. At {steps_per_s:,.0f} steps/s, ten times the largest budget takes about "
         f"{duration(10 * largest / steps_per_s)} per regime on one core of this machine, and 1e9 steps about "
         f"{1e9 / steps_per_s / 86400:,.1f} days.",
     ]
+    if noisy:
+        lines.append(
+            "- Calibration: the random agent cannot use its context, yet some of its CIs exclude 0: "
+            + "; ".join(noisy)
+            + ". That is the sampling noise of these test lifetimes (ZS-Return rests on one episode per "
+            "phase), shared by every policy because all meet the same lifetimes: read a trained policy's Δ against "
+            "random's, and a single CI that barely excludes 0 as no evidence (`--eval-lifetimes` narrows them)."
+        )
     if seeds == 1:
         lines.append(
             "- One training seed per regime: the CIs cover the test lifetimes, not the spread between training runs, "
@@ -450,9 +476,9 @@ def _reading(
     if met == "none" and not adapts:
         lines.append(
             "- The effect needs policies that use their context: Δ_Switch measures what stale context costs after a "
-            "change, so it can only separate training regimes once Δ_Adapt is clearly positive. Until then both "
-            "regimes' Δ_Switch sit at 0 within noise, and the budget this effect needs is larger than the largest "
-            "run here."
+            "change, so it can only separate training regimes in the paper's direction once Δ_Adapt is clearly "
+            "positive. No policy here reaches that, so the budget this effect needs is larger than the largest run "
+            "here."
         )
     elif met == "none":
         lines.append(
@@ -554,15 +580,26 @@ def write_results(
                   "the experiment below is the one `--backbone` names.", "",
                   "| Backbone | parameters | steps/s | NS test Seq-Return | NS test Δ_In-Context | last train return |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
+        compared = {}
         for name, summary in backbone_summaries.items():
             run_dir = Path(summary["args"]["out"])
-            s = _score(name, {t: run_dir / "eval" / n for t, n in summary["evals"].items()}, exp.n_boot)
+            s = compared[name] = _score(
+                name, {t: run_dir / "eval" / n for t, n in summary["evals"].items()}, exp.n_boot
+            )
             log = _read_log(run_dir)
             last = float(np.nanmean(log["episode_return"][-max(1, len(log["episode_return"]) // 10) :]))
             cells = [f"{summary['parameters']:,}", f"{summary['steps_per_s']:,.0f}", _cell(s, "ns", "seq_return"),
                      _cell(s, "ns", "delta_in_context"), f"{last:.3f}"]  # fmt: skip
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
-        lines.append("")
+        best = max(compared, key=lambda n: compared[n].value("ns", "seq_return"))
+        speeds = {n: summary["steps_per_s"] for n, summary in backbone_summaries.items()}
+        fastest = max(speeds, key=speeds.__getitem__)
+        ratio = speeds[fastest] / min(speeds.values())
+        ties = [n for n in compared if n != best and _overlap(compared[n], compared[best], "ns", "seq_return")]
+        lines += ["", f"Highest NS-test Seq-Return at this budget: {best}"
+                  + (f" (CIs overlap with {', '.join(ties)})" if ties else " (CIs apart from the others)")
+                  + f"; fastest to train: {fastest}, which at a fixed wall time sees {ratio:.1f}× the steps of "
+                  f"the slowest.", ""]  # fmt: skip
 
     by_budget: dict[int, dict[str, Scored]] = {}
     gap_rows = []
@@ -611,7 +648,7 @@ def write_results(
         if len(budgets) > 1:
             png = plot_budgets(budgets, by_budget, figures / "budgets.png")
             lines += [f"![Δ_Switch and Seq-Return vs budget](results/{png.name})", ""]
-        lines += _reading(gap_rows, max(budgets), len(seeds), float(np.mean(sps)))
+        lines += _reading(gap_rows, random, max(budgets), len(seeds), float(np.mean(sps)))
     path = out / "RESULTS.md"
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
     return path
