@@ -68,13 +68,5 @@ def convert_docstring(app, what, name, obj, options, lines):
         lines[:] = gymnasium_style_to_rest(lines)
 
 
-def add_results_page(app, docname, source):
-    """The experiment page, ``docs/RESULTS.md``, is written by ``examples/static_vs_ns_experiment.py``;
-    it joins the index's reference toctree when it exists, so a checkout without it builds too."""
-    if docname == "index" and (DOCS / "RESULTS.md").is_file():
-        source[0] = source[0].replace("\nresults-format\n", "\nresults-format\nRESULTS\n", 1)
-
-
 def setup(app):
     app.connect("autodoc-process-docstring", convert_docstring)
-    app.connect("source-read", add_results_page)
