@@ -5,7 +5,7 @@
 >>> result.metrics["delta_adapt"], result.returns.shape                      # doctest: +SKIP
 """
 
-from .agents import Agent, CallableAgent, RandomAgent, SB3Agent
+from .agents import Agent, CallableAgent, RandomAgent, SB3Agent, agent_seed
 from .result import EpisodeRecord, EvaluationResult, ResultError, format_metrics
 from .runner import evaluate
 
@@ -17,6 +17,7 @@ __all__ = [
     "RandomAgent",
     "ResultError",
     "SB3Agent",
+    "agent_seed",
     "evaluate",
     "format_metrics",
 ]

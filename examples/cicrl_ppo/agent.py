@@ -25,7 +25,7 @@ import torch
 from gymnasium import spaces
 
 from cicrl_bench import EvaluationResult, evaluate
-from cicrl_bench.evaluation.agents import agent_seed
+from cicrl_bench.evaluation import agent_seed
 
 from .models import ActorCritic, State, as_tensors
 
