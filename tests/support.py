@@ -11,7 +11,12 @@ import contextlib
 import hashlib
 import itertools
 import json
+import os
+import re
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -230,3 +235,29 @@ def lifetime_digest(env_id: str, seed: int, kwargs: dict, max_steps: int = 600) 
         if terminated:
             break
     return h.hexdigest()
+
+
+# -- python blocks of Markdown pages (README, docs) --------------------------------------------
+#: A block containing this line is not run (for snippets that need what a test machine lacks).
+SKIP_MARK = "# test: skip"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def python_blocks(text: str) -> list[tuple[int, str]]:
+    """``(line number, code)`` of every fenced ```python block of ``text``."""
+    blocks = []
+    for match in re.finditer(r"^```python[ \t]*\n(.*?)^```[ \t]*$", text, flags=re.MULTILINE | re.DOTALL):
+        blocks.append((text.count("\n", 0, match.start()) + 1, match.group(1)))
+    return blocks
+
+
+def run_snippet(code: str, where: str, cwd) -> None:
+    """Run ``code`` in a fresh interpreter in ``cwd`` with this checkout's package first on the path;
+    skip it if it carries :data:`SKIP_MARK`; fail naming ``where`` with the end of its stderr."""
+    import pytest
+
+    if SKIP_MARK in code:
+        pytest.skip(f"{where} is marked '{SKIP_MARK}'")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    run = subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, f"{where} failed:\n{run.stderr[-3000:]}"

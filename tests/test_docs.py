@@ -1,31 +1,21 @@
 """The documentation pages: every ```python block runs as written, and the site builds with no warning.
 
-Same convention as ``test_readme.py``: a block containing a line ``# test: skip`` is not run; blocks
-run each in a fresh interpreter, in an empty temporary directory, with the repository's package
-first on the path. The build runs ``sphinx-build -W --keep-going`` (warnings are errors) when
+Same convention as ``test_readme.py`` (``support.run_snippet``): a block containing a line
+``# test: skip`` is not run; blocks run each in a fresh interpreter, in an empty temporary
+directory, with the repository's package first on the path. The build runs ``sphinx-build -W --keep-going`` (warnings are errors) when
 Sphinx, myst-parser and furo are installed (the ``docs`` extra), and is skipped otherwise.
 """
 
 import importlib.util
-import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from support import ROOT, python_blocks, run_snippet
 
-ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
-SKIP_MARK = "# test: skip"
-
-
-def python_blocks(text: str) -> list[tuple[int, str]]:
-    """``(line number, code)`` of every fenced ```python block of ``text``."""
-    blocks = []
-    for match in re.finditer(r"^```python[ \t]*\n(.*?)^```[ \t]*$", text, flags=re.MULTILINE | re.DOTALL):
-        blocks.append((text.count("\n", 0, match.start()) + 1, match.group(1)))
-    return blocks
 
 
 def pages() -> list[Path]:
@@ -63,13 +53,7 @@ def test_the_kinetix_table_accounts_for_every_shipped_level():
 @pytest.mark.slow
 @pytest.mark.parametrize(("where", "code"), BLOCKS, ids=[where for where, _ in BLOCKS])
 def test_docs_snippet_runs(where, code, tmp_path):
-    if SKIP_MARK in code:
-        pytest.skip(f"{where} is marked '{SKIP_MARK}'")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    run = subprocess.run(
-        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
-    )
-    assert run.returncode == 0, f"{where} failed:\n{run.stderr[-3000:]}"
+    run_snippet(code, where, tmp_path)
 
 
 @pytest.mark.slow
