@@ -24,6 +24,7 @@ import argparse
 import concurrent.futures as cf
 import contextlib
 import importlib
+import importlib.util
 import inspect
 import json
 import math
@@ -371,7 +372,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
         if path.is_dir():
             raise CLIError(f"{path}: is a directory, not a results file")
     paths = None
-    if not args.no_plots:
+    plots = not args.no_plots
+    if plots and importlib.util.find_spec("matplotlib") is None:
+        print("cicrl-bench report: no plots (they need matplotlib: pip install 'cicrl-bench[plot]')", file=sys.stderr)
+        plots = False
+    if plots:
         from .report import report_paths
 
         out_dir = check_output_dir(args.out_dir or inputs[0][1].parent, "--out-dir")

@@ -1,5 +1,6 @@
 """The cicrl-bench command line, in-process through main() and once through a subprocess."""
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -84,6 +85,18 @@ def test_report_prints_intervals_and_writes_pngs_named_after_the_input(tmp_path,
     for name in ("r.mean_return.png", "r.phase_delta.png"):
         with Image.open(tmp_path / "plots" / name) as img:
             assert img.format == "PNG" and img.width > 100
+
+
+def test_report_without_matplotlib_prints_the_table_and_says_why_there_are_no_plots(tmp_path, capsys, monkeypatch):
+    results = tmp_path / "r.json"
+    assert main(_evaluate_args(results)) == 0
+    capsys.readouterr()
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    assert main(["report", str(results), "--n-boot", "50"]) == 0
+    captured = capsys.readouterr()
+    assert "95% stratified bootstrap CI" in captured.out and "pip install 'cicrl-bench[plot]'" in captured.err
+    assert not list(tmp_path.glob("*.png"))
 
 
 def test_render_writes_an_animated_gif(tmp_path):
