@@ -2,8 +2,9 @@
 
 Same convention as ``test_readme.py`` (``support.run_snippet``): a block containing a line
 ``# test: skip`` is not run; blocks run each in a fresh interpreter, in an empty temporary
-directory, with the repository's package first on the path. The build runs ``sphinx-build -W --keep-going`` (warnings are errors) when
-Sphinx, myst-parser and furo are installed (the ``docs`` extra), and is skipped otherwise.
+directory, with the repository's package first on the path. The build runs
+``sphinx-build -W --keep-going`` (warnings are errors) when Sphinx, myst-parser and furo are
+installed (the ``docs`` extra), and is skipped otherwise.
 """
 
 import importlib.util
