@@ -328,3 +328,15 @@ def test_a_starting_state_outside_the_bounds_is_refused():
     far = replace(level, bodies=(replace(level.bodies[0], position=(1e6, 2.0)), *level.bodies[1:]))
     with pytest.raises(lv.LevelError, match="starting state"):
         Simulation(far, ph.PhysicsProfile(level.physics))
+
+
+def test_time_step_solver_iterations_and_episode_length_are_the_references():
+    """Jax2D's ``sim_state.py``: ``SimParams.dt = 1 / 60``, ``StaticSimParams.num_solver_iterations = 10``;
+    Kinetix's ``EnvParams.max_timesteps = 256``."""
+    from cicrl_bench.kinetix import simulator
+    from cicrl_bench.kinetix.constants import DT, EPISODE_STEPS
+
+    assert DT == 1 / 60 and EPISODE_STEPS == 256
+    assert simulator.SOLVER_ITERATIONS == 10
+    level = lv.load(levels_dir() / "examples" / "example_car.json")
+    assert Simulation(level, ph.PhysicsProfile(level.physics)).space.iterations == 10

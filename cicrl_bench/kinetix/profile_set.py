@@ -29,7 +29,6 @@ Table 4 profile). Its ``dynamics_id`` names the set's version and the profile's 
 from __future__ import annotations
 
 import functools
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,7 +40,7 @@ import numpy as np
 from cicrl_bench.kinetix.feasibility import feasible
 from cicrl_bench.kinetix.level import SIZE_CAPS, Level
 from cicrl_bench.kinetix.physics import MOTOR_SPEED_RANGE, TABLE4, GlobalPhysics, PhysicsProfile
-from cicrl_bench.resources import levels_dir
+from cicrl_bench.resources import levels_dir, read_json
 
 __all__ = [
     "FORMAT",
@@ -151,8 +150,8 @@ def load_test_profiles(path: str | Path | None = None) -> tuple[ShippedProfile, 
     """The shipped test profiles (or those of the file at ``path``), in file order."""
     p = Path(path) if path is not None else profile_set_path()
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        data = read_json(p)
+    except OSError as e:
         raise ValueError(f"{p}: cannot read the test physics: {e}") from None
     profiles = _parse(data, str(p))
     if path is None and profiles[0].version != TEST_PHYSICS_VERSION:

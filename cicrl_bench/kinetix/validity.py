@@ -46,7 +46,7 @@ from cicrl_bench.kinetix.level import Level, to_dict
 from cicrl_bench.kinetix.physics import DRIFT_END, DRIFT_START, PhysicsProfile, drift_physics
 from cicrl_bench.kinetix.profile_set import TEST_PHYSICS_VERSION, ShippedProfile, load_test_profiles
 from cicrl_bench.kinetix.solver import Outcome, Plan, play, solve, stored_plan, stored_variants
-from cicrl_bench.resources import levels_dir
+from cicrl_bench.resources import levels_dir, read_json
 from cicrl_bench.schedules import ALPHA_PATTERNS, ContinuousDrift
 
 __all__ = [
@@ -230,8 +230,8 @@ def load_record(name: str, path: str | Path | None = None) -> Record | None:
     if not p.is_file():
         return None
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        data = read_json(p)
+    except OSError as e:
         raise ValueError(f"{p}: cannot read the validation record: {e}") from None
     return Record.from_json(data, str(p))
 

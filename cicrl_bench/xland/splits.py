@@ -7,13 +7,11 @@ Training samplers pass ``exclude=test_uids()`` to :func:`~cicrl_bench.xland.gene
 
 from __future__ import annotations
 
-import json
 from functools import cache
 from pathlib import Path
-from typing import Any
 
 from .._checks import check_choice, show
-from ..resources import levels_dir
+from ..resources import levels_dir, read_json
 from .generator import PRESETS
 from .ruleset import Ruleset
 
@@ -25,27 +23,12 @@ def split_path(preset: str) -> Path:
     return levels_dir() / "xland" / f"{check_choice('preset', preset, PRESETS)}.json"
 
 
-def _read_json(path: Path) -> Any:
-    """The JSON document in ``path``; anything that is not UTF-8 JSON within Python's limits
-    (nesting depth, integer digits) raises ``ValueError`` naming the file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
-    try:
-        return json.loads(text)
-    except RecursionError:
-        raise ValueError(f"{path}: invalid JSON (nested too deeply)") from None
-    except ValueError as exc:  # JSONDecodeError, or an integer literal beyond Python's digit limit
-        raise ValueError(f"{path}: invalid JSON ({show(str(exc))})") from None
-
-
 @cache
 def load_test_split(preset: str) -> tuple[Ruleset, ...]:
     """The test rulesets of ``preset`` (read once, then cached). A malformed file raises
     ``ValueError`` naming the file and the bad field."""
     path = split_path(preset)
-    data = _read_json(path)
+    data = read_json(path)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a JSON object at the top level, got {type(data).__name__}")
     if data.get("version") != SPLIT_VERSION:
