@@ -17,7 +17,7 @@ stores each level's record in ``levels/kinetix/validation/<name>.json`` (a rerun
 recorded plans first, so it mostly replays). ``--all`` also writes the Markdown table to
 ``levels/kinetix/VALIDATION.md``; ``--baselines`` adds the Kinetix baselines (random, fixed-best
 and solver agents through :func:`cicrl_bench.evaluate` on ``CICRL/Kinetix-NS-v0``,
-``split="test"``, 64 lifetimes, seed 0). ``--png DIR`` saves each level's first frame;
+``split="test"``, ``--lifetimes`` lifetimes (default 256), seed 0). ``--png DIR`` saves each level's first frame;
 ``--records DIR`` reads and writes the records in another folder (for quick ``--draws``
 iterations while designing).
 Run it from the checkout root (``PYTHONPATH=.`` when the package is not installed).
@@ -118,7 +118,7 @@ def recorded_summaries(paths: list[Path]) -> dict[str, dict]:
     return out
 
 
-def baselines(lifetimes: int = 64, seed: int = 0) -> str:
+def baselines(lifetimes: int, seed: int = 0) -> str:
     """The Kinetix baselines row (random, fixed-best, solver) on the test split, as Markdown."""
     import gymnasium as gym
 
@@ -190,15 +190,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="levels checked in parallel processes")
     parser.add_argument("--write", action="store_true", help="store the records (and, with --all, the table)")
     parser.add_argument("--baselines", action="store_true", help="also evaluate the Kinetix baselines (with --all)")
+    parser.add_argument("--lifetimes", type=int, default=256, help="test lifetimes of the baselines (default 256)")
     parser.add_argument("--records", type=Path, default=None, help="read and write records here instead")
     parser.add_argument("--png", type=Path, default=None, help="save each level's first frame in this folder")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
+    if args.lifetimes < 1:
+        parser.error(f"--lifetimes must be at least 1, got {args.lifetimes}")
     paths = sorted(LEVEL_DIR.glob("*.json")) if (args.all or args.table) else args.level
     if args.table:
         text = table(recorded_summaries(paths))
         print(text)
-        write_table(text, args.baselines)
+        write_table(text, args.lifetimes if args.baselines else 0)
         return 0
     if args.png is not None:
         save_first_frames(paths, args.png)
@@ -222,12 +225,13 @@ def main(argv: list[str] | None = None) -> int:
         text = table({c.level.name: c.summary() for c in checks})
         print("\n" + text)
         if args.write:
-            write_table(text, args.baselines)
+            write_table(text, args.lifetimes if args.baselines else 0)
     return 1 if failed else 0
 
 
-def write_table(text: str, with_baselines: bool) -> None:
-    extra = baselines() if with_baselines else ""
+def write_table(text: str, lifetimes: int) -> None:
+    """Write VALIDATION.md: the table, and the baselines over ``lifetimes`` test lifetimes unless 0."""
+    extra = baselines(lifetimes) if lifetimes else ""
     TABLE.write_text(HEADER + text + extra, encoding="utf-8")
     print(f"wrote {TABLE}")
 
@@ -240,7 +244,7 @@ check first); criteria in `cicrl_bench/kinetix/validity.py`. *served*: shipped t
 (of 64) that satisfy the level's feasibility rules; *solver %*: share of them the physics-aware reference solver wins;
 *fixed-best %*: share the best single fixed policy of the candidate pool wins; *gap*: their
 difference in points (at least 25); *random*: uniformly random actions (i.i.d. per step /
-piecewise-constant over 16 steps), 50 episodes each under the level's own physics and under the
+piecewise-constant over 16 steps), 400 episodes each under the level's own physics and under the
 served profiles (at most 10%); *do-nothing*: physics under which idling wins (must be 0);
 *drift regimes*: regimes of the drift schedules whose every α (25-episode lifetimes) the solver wins.
 

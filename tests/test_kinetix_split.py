@@ -25,7 +25,15 @@ from cicrl_bench.kinetix.profile_set import (
     profile_set_path,
 )
 from cicrl_bench.kinetix.solver import Plan, play
-from cicrl_bench.kinetix.validity import MAX_RANDOM, MIN_GAP, MIN_SERVED, drift_alphas, load_record
+from cicrl_bench.kinetix.validity import (
+    MAX_RANDOM,
+    MIN_GAP,
+    MIN_SERVED,
+    RANDOM_ROLLOUTS,
+    drift_alphas,
+    load_record,
+    random_wins,
+)
 from cicrl_bench.kinetix.world import KinetixWorld, level_pool
 from cicrl_bench.resources import levels_dir
 from cicrl_bench.schedules import ALPHA_PATTERNS
@@ -162,8 +170,19 @@ def test_every_level_has_a_current_record_that_passes(level):
     assert s["gap"] >= MIN_GAP and s["fixed_best"] == pytest.approx(
         sum(record.fixed_wins.values()) / len(served), abs=1e-4
     )
-    assert all(wins <= MAX_RANDOM * n for wins, n in s["random"].values())
+    assert all(wins <= MAX_RANDOM * n and n == RANDOM_ROLLOUTS for wins, n in s["random"].values())
     assert s["do_nothing_wins"] == 0 and s["passed"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("level", LEVELS[:: max(1, len(LEVELS) // 4)], ids=str)
+def test_the_recorded_random_wins_are_reproduced(level):
+    record = load_record(level.name)
+    assert record is not None
+    rollouts = record.summary["random"]["iid/nominal"][1]
+    assert random_wins(level, feasible_profiles(level), rollouts=rollouts) == {
+        k: tuple(v) for k, v in record.summary["random"].items()
+    }
 
 
 def _sample(level, k, seed=0):

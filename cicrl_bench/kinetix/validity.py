@@ -62,6 +62,7 @@ __all__ = [
     "drift_alphas",
     "level_digest",
     "load_record",
+    "random_wins",
     "record_path",
 ]
 
@@ -71,8 +72,10 @@ MIN_GAP = 0.25
 MAX_RANDOM = 0.10
 #: Fewest shipped test profiles a level must be served (the sensitivity measure needs ≥ 30 draws).
 MIN_SERVED = 30
-#: Random-action episodes per kind (i.i.d., piecewise-constant) and physics (level's, served).
-RANDOM_ROLLOUTS = 50
+#: Random-action episodes per kind (i.i.d., piecewise-constant) and physics (level's, served):
+#: enough that a level whose true rate is above :data:`MAX_RANDOM` rarely passes (50 episodes have a
+#: standard error of about 4 points at 10%; 400 about 1.5).
+RANDOM_ROLLOUTS = 400
 #: Steps each action is held by the piecewise-constant random policy.
 RANDOM_HOLD = 16
 #: Lifetime length whose drift α values are checked (the drift schedules' default).
@@ -358,6 +361,30 @@ def _seed(level: Level, seed: int, stream: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(level.name.encode()), stream])
 
 
+def random_wins(
+    level: Level, served: Sequence[PhysicsProfile], *, rollouts: int = RANDOM_ROLLOUTS, seed: int = 0
+) -> dict[str, tuple[int, int]]:
+    """Episodes won by random actions: ``{"iid/nominal": (wins, rollouts), ...}``.
+
+    Two policies (a uniform action drawn every step, and one held :data:`RANDOM_HOLD` steps), each
+    under the level's own physics and under ``served`` (rollout k under ``served[k % n]``; the
+    level's physics when ``served`` is empty). The same ``seed`` gives the same episodes.
+    """
+    rollouts = check_int("rollouts", rollouts, minimum=1)
+    seed = check_int("seed", seed, minimum=0)
+    nominal = PhysicsProfile(level.physics)
+    out: dict[str, tuple[int, int]] = {}
+    for kind, hold in (("iid", 1), ("piecewise", RANDOM_HOLD)):
+        for where in ("nominal", "served"):
+            rng = _seed(level, seed, 1 + 2 * (hold > 1) + (where == "served"))
+            won_episodes = 0
+            for episode in range(rollouts):
+                profile = served[episode % len(served)] if where == "served" and served else nominal
+                won_episodes += play(level, profile, _random_policy(rng, hold)).success
+            out[f"{kind}/{where}"] = (won_episodes, rollouts)
+    return out
+
+
 def check_level(
     level: Level,
     *,
@@ -458,16 +485,8 @@ def check_level(
     say(f"{level.name}: fixed-best pool of {len(pool)} plans evaluated ({count[0]} episodes)")
 
     nominal = PhysicsProfile(level.physics)
-    random: dict[str, tuple[int, int]] = {}
-    for kind, hold in (("iid", 1), ("piecewise", RANDOM_HOLD)):
-        for where in ("nominal", "served"):
-            rng = _seed(level, seed, 1 + 2 * (hold > 1) + (where == "served"))
-            won_episodes = 0
-            for episode in range(rollouts):
-                profile = by_index[served[episode % len(served)]] if where == "served" and served else nominal
-                won_episodes += play(level, profile, _random_policy(rng, hold)).success
-            random[f"{kind}/{where}"] = (won_episodes, rollouts)
-            count[0] += rollouts
+    random = random_wins(level, [by_index[i] for i in served], rollouts=rollouts, seed=seed)
+    count[0] += 4 * rollouts
     idle_physics = {"nominal": nominal, **physics}
     do_nothing = [k for k, p in idle_physics.items() if play(level, p, _idle).success]
     count[0] += len(idle_physics)
