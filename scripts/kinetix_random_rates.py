@@ -22,8 +22,8 @@ from pathlib import Path
 from cicrl_bench.kinetix.level import load
 from cicrl_bench.kinetix.profile_set import feasible_profiles
 from cicrl_bench.kinetix.validity import MAX_RANDOM, random_wins
+from cicrl_bench.resources import levels_dir
 
-LEVEL_DIR = Path(__file__).resolve().parent.parent / "levels" / "kinetix"
 CASES = ("iid/nominal", "iid/served", "piecewise/nominal", "piecewise/served")
 
 
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--rollouts must be at least 1, got {args.rollouts}")
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}")
-    paths = args.level or sorted(LEVEL_DIR.glob("*.json"))
+    paths = args.level or sorted((levels_dir() / "kinetix").glob("*.json"))
     print("| level | " + " | ".join(f"{c} % (upper)" for c in CASES) + " |")
     print("|---|" + "---|" * len(CASES))
     over = []

@@ -175,14 +175,11 @@ def test_every_level_has_a_current_record_that_passes(level):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("level", LEVELS[:: max(1, len(LEVELS) // 4)], ids=str)
+@pytest.mark.parametrize("level", LEVELS[:: max(1, len(LEVELS) // 4)], ids=lambda level: level.name)
 def test_the_recorded_random_wins_are_reproduced(level):
     record = load_record(level.name)
     assert record is not None
-    rollouts = record.summary["random"]["iid/nominal"][1]
-    assert random_wins(level, feasible_profiles(level), rollouts=rollouts) == {
-        k: tuple(v) for k, v in record.summary["random"].items()
-    }
+    assert random_wins(level, feasible_profiles(level)) == {k: tuple(v) for k, v in record.summary["random"].items()}
 
 
 def _sample(level, k, seed=0):
